@@ -1,0 +1,33 @@
+//! The wire contract of AEOS onboard.
+//!
+//! Every message that crosses a process boundary is defined here: `#[repr(C)]`, fixed
+//! capacity, [`ZeroCopySend`](iceoryx2::prelude::ZeroCopySend) for iceoryx2 and
+//! [`bytemuck::Pod`] so that it can be zero-initialised in shared memory and logged as raw
+//! bytes. No heap types cross the wire. Every message carries a [`Trace`].
+//!
+//! Units are SI, angles radians, times nanoseconds as `u64`.
+
+mod control;
+mod limits;
+mod message;
+mod motion;
+mod odometry;
+mod panorama;
+mod scan;
+mod sensor;
+mod status;
+mod trace;
+
+pub use control::{MotorCommand, PolicyId, UncertaintyProfile};
+pub use limits::*;
+pub use message::{Message, MessageKind, ALL_TOPICS};
+pub use motion::{Encoder, Imu};
+pub use odometry::{Odometry, RegisteredScan, WorldPoint};
+pub use panorama::Panorama;
+pub use scan::{scan_flags, LidarScan, ScanPoint};
+pub use sensor::{AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint};
+pub use status::{ServiceName32, ServiceStatus};
+pub use trace::{Stage, Trace, STAGE_COUNT};
+
+#[cfg(test)]
+mod tests;
