@@ -19,6 +19,9 @@ pub trait Message: Pod + ZeroCopySend + Debug + Send + 'static {
     /// Publishers that may exist at once (a restarted process needs a second slot until the
     /// dead one is cleaned up).
     const MAX_PUBLISHERS: usize = 4;
+    /// Whether the topic has one logical source, so that a jump in `trace.seq` means lost
+    /// messages (false for topics that many processes publish on).
+    const SEQUENCED: bool = true;
 
     fn trace(&self) -> &Trace;
     fn trace_mut(&mut self) -> &mut Trace;
@@ -35,12 +38,13 @@ pub trait Message: Pod + ZeroCopySend + Debug + Send + 'static {
 }
 
 macro_rules! impl_message {
-    ($ty:ty, $topic:literal, $buffer:expr $(, publishers = $pubs:expr)? $(; used = |$m:ident| $used:expr)?) => {
+    ($ty:ty, $topic:literal, $buffer:expr $(, publishers = $pubs:expr, sequenced = $seq:expr)? $(; used = |$m:ident| $used:expr)?) => {
         impl Message for $ty {
             const TOPIC: &'static str = $topic;
             const TYPE_NAME: &'static str = concat!("aeos.", stringify!($ty));
             const SUBSCRIBER_BUFFER: usize = $buffer;
-            $(const MAX_PUBLISHERS: usize = $pubs;)?
+            $(const MAX_PUBLISHERS: usize = $pubs;
+            const SEQUENCED: bool = $seq;)?
             fn trace(&self) -> &Trace {
                 &self.trace
             }
@@ -73,7 +77,7 @@ impl_message!(RegisteredScan, "lio/registered", 4; used = |m| used_prefix::<Worl
 impl_message!(Panorama, "map/panorama", 2);
 impl_message!(UncertaintyProfile, "control/uncertainty", 8);
 impl_message!(MotorCommand, "control/motor", 64);
-impl_message!(ServiceStatus, "aeos/status", 64, publishers = 32);
+impl_message!(ServiceStatus, "aeos/status", 64, publishers = 32, sequenced = false);
 
 /// Every message type, for code that picks the type from a topic name at run time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

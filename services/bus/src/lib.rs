@@ -1,1 +1,28 @@
-pub fn x() {}
+//! The only crate that touches iceoryx2.
+//!
+//! A [`Bus`] is one iceoryx2 node in a domain. From it come typed [`Publisher`]s and
+//! [`Subscriber`]s for the topics of `aeos-types`, each with the project's QoS, and a
+//! [`Waiter`] that sleeps on their events (no busy loop) and wakes on SIGINT/SIGTERM.
+//!
+//! Large payloads are never built on the stack: [`Publisher::loan_zeroed`] hands out a
+//! zeroed message already in shared memory, the stage writes into it, [`Loan::send`]
+//! publishes it and wakes the subscribers.
+
+mod clock;
+mod config;
+mod dynamic;
+mod error;
+mod node;
+mod publisher;
+mod subscriber;
+mod waiter;
+
+pub use clock::monotonic_ns;
+pub use config::{BusConfig, Delivery};
+
+pub use dynamic::{kind_of_topic, open_byte_publisher, open_byte_subscriber, BytePublisher, ByteSubscriber};
+pub use error::BusError;
+pub use node::Bus;
+pub use publisher::{Loan, Publisher, PublisherStats};
+pub use subscriber::{Subscriber, SubscriberStats};
+pub use waiter::{Attachment, Wake, Waiter};

@@ -1,0 +1,96 @@
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// What a publisher does when a subscriber's buffer is full.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Delivery {
+    /// Drop the sample for that subscriber at once and count it (onboard default: a stage
+    /// never waits for a slow consumer).
+    Realtime,
+    /// Wait until the subscriber has room, up to `BusConfig::max_block`, then drop and count
+    /// (replay at full speed, offline runs, tests: nothing is lost unless a peer is dead).
+    Lossless,
+}
+
+/// Where and how a process joins the bus.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BusConfig {
+    /// Processes share topics only within one domain; it prefixes every shared-memory file.
+    pub domain: String,
+    pub delivery: Delivery,
+    /// Longest wait for a full subscriber in [`Delivery::Lossless`]; a peer that takes longer
+    /// is treated as dead for that sample.
+    pub max_block: Duration,
+    /// iceoryx2's own configuration file, if any.
+    pub iceoryx2_config: Option<PathBuf>,
+}
+
+/// Environment variables read by [`BusConfig::from_env`].
+pub const ENV_DOMAIN: &str = "AEOS_DOMAIN";
+pub const ENV_DELIVERY: &str = "AEOS_DELIVERY";
+pub const ENV_ICEORYX2_CONFIG: &str = "AEOS_ICEORYX2_CONFIG";
+
+impl Default for BusConfig {
+    fn default() -> Self {
+        Self {
+            domain: "aeos".to_string(),
+            delivery: Delivery::Realtime,
+            max_block: Duration::from_secs(2),
+            iceoryx2_config: None,
+        }
+    }
+}
+
+impl BusConfig {
+    /// Defaults, overridden by `AEOS_DOMAIN`, `AEOS_DELIVERY` (`realtime` | `lossless`) and
+    /// `AEOS_ICEORYX2_CONFIG`; without the last, `config/iceoryx2.toml` in the working
+    /// directory is used when it exists.
+    pub fn from_env() -> Self {
+        let mut config = Self::default();
+        if let Ok(domain) = std::env::var(ENV_DOMAIN) {
+            if !domain.is_empty() {
+                config.domain = domain;
+            }
+        }
+        if let Ok(delivery) = std::env::var(ENV_DELIVERY) {
+            match delivery.as_str() {
+                "lossless" => config.delivery = Delivery::Lossless,
+                "realtime" => config.delivery = Delivery::Realtime,
+                other => tracing::warn!(
+                    "{ENV_DELIVERY}={other:?} is neither 'realtime' nor 'lossless'; using realtime"
+                ),
+            }
+        }
+        config.iceoryx2_config = match std::env::var_os(ENV_ICEORYX2_CONFIG) {
+            Some(path) => Some(PathBuf::from(path)),
+            None => {
+                let local = PathBuf::from("config/iceoryx2.toml");
+                local.exists().then_some(local)
+            }
+        };
+        config
+    }
+
+    /// The variables that make a child process join the same bus the same way.
+    pub fn to_env(&self) -> Vec<(&'static str, String)> {
+        let mut env = vec![
+            (ENV_DOMAIN, self.domain.clone()),
+            (
+                ENV_DELIVERY,
+                match self.delivery {
+                    Delivery::Realtime => "realtime".to_string(),
+                    Delivery::Lossless => "lossless".to_string(),
+                },
+            ),
+        ];
+        if let Some(path) = &self.iceoryx2_config {
+            env.push((ENV_ICEORYX2_CONFIG, path.display().to_string()));
+        }
+        env
+    }
+
+    /// The shared-memory file prefix of this domain.
+    pub fn prefix(&self) -> String {
+        format!("{}_", self.domain)
+    }
+}

@@ -1,0 +1,39 @@
+/// Why a bus operation failed. Every variant names the topic (or file) involved.
+#[derive(Debug, thiserror::Error)]
+pub enum BusError {
+    #[error("domain name {domain:?} is not usable as a shared-memory prefix: {reason}")]
+    InvalidDomain { domain: String, reason: String },
+    #[error("iceoryx2 config file {path}: {reason}")]
+    Config { path: String, reason: String },
+    #[error("cannot create the iceoryx2 node {name:?}: {reason}")]
+    Node { name: String, reason: String },
+    #[error("topic {topic}: cannot open the service: {reason}")]
+    Service { topic: String, reason: String },
+    #[error("topic {topic}: cannot create a {port}: {reason}")]
+    Port {
+        topic: String,
+        port: &'static str,
+        reason: String,
+    },
+    #[error("topic {topic}: cannot loan a sample: {reason}")]
+    Loan { topic: String, reason: String },
+    #[error("topic {topic}: cannot send: {reason}")]
+    Send { topic: String, reason: String },
+    #[error("topic {topic}: cannot receive: {reason}")]
+    Receive { topic: String, reason: String },
+    #[error("topic {topic}: expected {expected} bytes of {type_name}, got {got}")]
+    WrongSize {
+        topic: String,
+        type_name: &'static str,
+        expected: usize,
+        got: usize,
+    },
+    #[error("unknown topic {topic:?} (known: {known})")]
+    UnknownTopic { topic: String, known: String },
+    #[error("waiting for events failed: {reason}")]
+    Wait { reason: String },
+}
+
+pub(crate) fn reason(e: impl core::fmt::Debug) -> String {
+    format!("{e:?}")
+}

@@ -1,0 +1,128 @@
+use std::cell::Cell;
+
+use aeos_types::Message;
+use iceoryx2::port::listener::Listener;
+use iceoryx2::prelude::*;
+
+use crate::error::reason;
+use crate::node::{EventFactory, PubSubFactory};
+use crate::BusError;
+
+/// What a subscriber has seen so far.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct SubscriberStats {
+    pub received: u64,
+    /// Messages missing between consecutive sequence numbers.
+    pub gaps: u64,
+    /// Times the sequence went backwards (a publisher restarted or a replay looped).
+    pub resets: u64,
+}
+
+/// Receives `T` from its topic, in shared memory, and counts sequence gaps.
+pub struct Subscriber<T: Message> {
+    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+    listener: Listener<ipc::Service>,
+    service: PubSubFactory<T>,
+    last_seq: Cell<Option<u64>>,
+    stats: Cell<SubscriberStats>,
+}
+
+impl<T: Message> Subscriber<T> {
+    pub(crate) fn create(service: PubSubFactory<T>, events: EventFactory) -> Result<Self, BusError> {
+        let port = service
+            .subscriber_builder()
+            .buffer_size(T::SUBSCRIBER_BUFFER)
+            .create()
+            .map_err(|e| port_error::<T>("subscriber", e))?;
+        let listener = events
+            .listener_builder()
+            .create()
+            .map_err(|e| port_error::<T>("listener", e))?;
+        Ok(Self {
+            port,
+            listener,
+            service,
+            last_seq: Cell::new(None),
+            stats: Cell::new(SubscriberStats::default()),
+        })
+    }
+
+    /// Calls `on_message` for every message waiting, oldest first, without copying it out of
+    /// shared memory; returns how many there were.
+    pub fn drain(&self, mut on_message: impl FnMut(&T)) -> Result<usize, BusError> {
+        self.clear_wakeups();
+        let mut count = 0;
+        while self.receive_one(&mut on_message)? {
+            count += 1;
+        }
+        Ok(count)
+    }
+
+    /// Calls `on_message` for the oldest waiting message, if any.
+    pub fn receive_one(&self, mut on_message: impl FnMut(&T)) -> Result<bool, BusError> {
+        let sample = self.port.receive().map_err(|e| BusError::Receive {
+            topic: T::TOPIC.to_string(),
+            reason: reason(e),
+        })?;
+        let Some(sample) = sample else {
+            return Ok(false);
+        };
+        self.account(sample.payload().trace().seq);
+        on_message(sample.payload());
+        Ok(true)
+    }
+
+    /// Consumes pending wake-up events so that the next wait sleeps until new data.
+    pub fn clear_wakeups(&self) {
+        if let Err(e) = self.listener.try_wait(|_| {}) {
+            tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
+        }
+    }
+
+    fn account(&self, seq: u64) {
+        let mut stats = self.stats.get();
+        stats.received += 1;
+        if T::SEQUENCED {
+            match self.last_seq.get() {
+                Some(last) if seq > last + 1 => {
+                    let missing = seq - last - 1;
+                    stats.gaps += missing;
+                    tracing::warn!(
+                        "topic {}: {missing} message(s) missing (seq {} .. {})",
+                        T::TOPIC,
+                        last + 1,
+                        seq - 1
+                    );
+                }
+                Some(last) if seq <= last => {
+                    stats.resets += 1;
+                    tracing::info!("topic {}: sequence restarted ({last} -> {seq})", T::TOPIC);
+                }
+                _ => {}
+            }
+            self.last_seq.set(Some(seq));
+        }
+        self.stats.set(stats);
+    }
+
+    pub fn stats(&self) -> SubscriberStats {
+        self.stats.get()
+    }
+
+    /// Publishers connected now.
+    pub fn publisher_count(&self) -> usize {
+        self.service.dynamic_config().number_of_publishers()
+    }
+
+    pub(crate) fn listener(&self) -> &Listener<ipc::Service> {
+        &self.listener
+    }
+}
+
+fn port_error<T: Message>(port: &'static str, e: impl core::fmt::Debug) -> BusError {
+    BusError::Port {
+        topic: T::TOPIC.to_string(),
+        port,
+        reason: reason(e),
+    }
+}
