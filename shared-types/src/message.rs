@@ -26,6 +26,10 @@ pub trait Message: Pod + ZeroCopySend + Debug + Send + 'static {
     fn trace(&self) -> &Trace;
     fn trace_mut(&mut self) -> &mut Trace;
 
+    /// Sensor time at which the message's data was complete (a scan: its end). Logs use it
+    /// as the log time and replay schedules by it.
+    fn time_ns(&self) -> u64;
+
     /// Bytes from the start of the message to the end of its last used element. The bytes
     /// after it are zero in a message built in a zeroed loan, so logs may leave them out.
     fn used_len(&self) -> usize {
@@ -38,7 +42,7 @@ pub trait Message: Pod + ZeroCopySend + Debug + Send + 'static {
 }
 
 macro_rules! impl_message {
-    ($ty:ty, $topic:literal, $buffer:expr $(, publishers = $pubs:expr, sequenced = $seq:expr)? $(; used = |$m:ident| $used:expr)?) => {
+    ($ty:ty, $topic:literal, $buffer:expr, time = |$t:ident| $time:expr $(, publishers = $pubs:expr, sequenced = $seq:expr)? $(; used = |$m:ident| $used:expr)?) => {
         impl Message for $ty {
             const TOPIC: &'static str = $topic;
             const TYPE_NAME: &'static str = concat!("aeos.", stringify!($ty));
@@ -50,6 +54,10 @@ macro_rules! impl_message {
             }
             fn trace_mut(&mut self) -> &mut Trace {
                 &mut self.trace
+            }
+            fn time_ns(&self) -> u64 {
+                let $t = self;
+                $time
             }
             $(fn used_len(&self) -> usize {
                 let $m = self;
@@ -63,21 +71,34 @@ fn used_prefix<T>(points_offset: usize, len: u32, capacity: usize) -> usize {
     points_offset + (len as usize).min(capacity) * size_of::<T>()
 }
 
-impl_message!(LidarPacket, "sensor/lidar", 64; used = |m| used_prefix::<RawLidarPoint>(
-    offset_of!(LidarPacket, points), m.len, PACKET_MAX_POINTS));
-impl_message!(RawImu, "sensor/imu", 256);
-impl_message!(RawEncoder, "sensor/encoder", 256);
-impl_message!(LidarScan, "lidar/scan", 4; used = |m| used_prefix::<ScanPoint>(
-    offset_of!(LidarScan, points), m.len, SCAN_MAX_POINTS));
-impl_message!(Imu, "imu", 256);
-impl_message!(Encoder, "encoder", 256);
-impl_message!(Odometry, "lio/odometry", 64);
-impl_message!(RegisteredScan, "lio/registered", 4; used = |m| used_prefix::<WorldPoint>(
-    offset_of!(RegisteredScan, points), m.len, SCAN_MAX_POINTS));
-impl_message!(Panorama, "map/panorama", 2);
-impl_message!(UncertaintyProfile, "control/uncertainty", 8);
-impl_message!(MotorCommand, "control/motor", 64);
-impl_message!(ServiceStatus, "aeos/status", 64, publishers = 32, sequenced = false);
+impl_message!(LidarPacket, "sensor/lidar", 64, time = |m| m.time_ns
+    + m.points().iter().map(|p| p.offset_ns as u64).max().unwrap_or(0);
+    used = |m| used_prefix::<RawLidarPoint>(offset_of!(LidarPacket, points), m.len, PACKET_MAX_POINTS));
+impl_message!(RawImu, "sensor/imu", 256, time = |m| m.time_ns);
+impl_message!(RawEncoder, "sensor/encoder", 256, time = |m| m.time_ns);
+impl_message!(LidarScan, "lidar/scan", 4, time = |m| m.end_time_ns;
+    used = |m| used_prefix::<ScanPoint>(offset_of!(LidarScan, points), m.len, SCAN_MAX_POINTS));
+impl_message!(Imu, "imu", 256, time = |m| m.time_ns);
+impl_message!(Encoder, "encoder", 256, time = |m| m.time_ns);
+impl_message!(Odometry, "lio/odometry", 64, time = |m| m.time_ns);
+impl_message!(RegisteredScan, "lio/registered", 4, time = |m| m.time_ns;
+    used = |m| used_prefix::<WorldPoint>(offset_of!(RegisteredScan, points), m.len, SCAN_MAX_POINTS));
+impl_message!(Panorama, "map/panorama", 2, time = |m| m.time_ns);
+impl_message!(
+    UncertaintyProfile,
+    "control/uncertainty",
+    8,
+    time = |m| m.time_ns
+);
+impl_message!(MotorCommand, "control/motor", 64, time = |m| m.time_ns);
+impl_message!(
+    ServiceStatus,
+    "aeos/status",
+    64,
+    time = |m| m.trace.origin_time_ns,
+    publishers = 32,
+    sequenced = false
+);
 
 /// Every message type, for code that picks the type from a topic name at run time.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -200,6 +221,19 @@ impl MessageKind {
         bytes
             .get(..size_of::<Trace>())
             .map(bytemuck::pod_read_unaligned::<Trace>)
+    }
+
+    /// The sensor time of a message given as bytes of its full size.
+    pub fn time_of(self, bytes: &[u8]) -> Option<u64> {
+        with_message_type!(self, T => {
+            if bytes.len() != size_of::<T>() {
+                return None;
+            }
+            match bytemuck::try_from_bytes::<T>(bytes) {
+                Ok(m) => Some(m.time_ns()),
+                Err(_) => Some(bytemuck::pod_read_unaligned::<T>(bytes).time_ns()),
+            }
+        })
     }
 
     /// The used length of a message given as (aligned or not) bytes of its full size.

@@ -3,7 +3,9 @@
 
 use aeos_types::{with_message_type, Message, MessageKind, ALL_TOPICS};
 
-use crate::{Attachment, Bus, BusError, Publisher, PublisherStats, Subscriber, SubscriberStats, Waiter};
+use crate::{
+    Attachment, Bus, BusError, Publisher, PublisherStats, Subscriber, SubscriberStats, Waiter,
+};
 
 /// A publisher of some message type, fed with the message's bytes.
 pub trait BytePublisher {
@@ -70,7 +72,10 @@ pub fn kind_of_topic(topic: &str) -> Result<MessageKind, BusError> {
     })
 }
 
-pub fn open_byte_publisher(bus: &Bus, kind: MessageKind) -> Result<Box<dyn BytePublisher>, BusError> {
+pub fn open_byte_publisher(
+    bus: &Bus,
+    kind: MessageKind,
+) -> Result<Box<dyn BytePublisher>, BusError> {
     with_message_type!(kind, T => Ok(Box::new(bus.publisher::<T>()?) as Box<dyn BytePublisher>))
 }
 

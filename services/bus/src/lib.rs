@@ -14,15 +14,19 @@ mod dynamic;
 mod error;
 mod node;
 mod publisher;
+mod status;
 mod subscriber;
 mod waiter;
 
 pub use clock::monotonic_ns;
 pub use config::{BusConfig, Delivery};
 
-pub use dynamic::{kind_of_topic, open_byte_publisher, open_byte_subscriber, BytePublisher, ByteSubscriber};
+pub use dynamic::{
+    kind_of_topic, open_byte_publisher, open_byte_subscriber, BytePublisher, ByteSubscriber,
+};
 pub use error::BusError;
 pub use node::Bus;
 pub use publisher::{Loan, Publisher, PublisherStats};
+pub use status::{ServiceCounters, StatusReporter};
 pub use subscriber::{Subscriber, SubscriberStats};
-pub use waiter::{Attachment, Wake, Waiter};
+pub use waiter::{Attachment, Waiter, Wake};

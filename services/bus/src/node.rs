@@ -60,7 +60,11 @@ impl Bus {
     }
 
     pub fn publisher<T: Message>(&self) -> Result<Publisher<T>, BusError> {
-        Publisher::create(self.open_pubsub::<T>()?, self.open_event(T::TOPIC)?, &self.config)
+        Publisher::create(
+            self.open_pubsub::<T>()?,
+            self.open_event(T::TOPIC)?,
+            &self.config,
+        )
     }
 
     pub fn subscriber<T: Message>(&self) -> Result<Subscriber<T>, BusError> {

@@ -28,7 +28,10 @@ pub struct Subscriber<T: Message> {
 }
 
 impl<T: Message> Subscriber<T> {
-    pub(crate) fn create(service: PubSubFactory<T>, events: EventFactory) -> Result<Self, BusError> {
+    pub(crate) fn create(
+        service: PubSubFactory<T>,
+        events: EventFactory,
+    ) -> Result<Self, BusError> {
         let port = service
             .subscriber_builder()
             .buffer_size(T::SUBSCRIBER_BUFFER)

@@ -24,7 +24,10 @@ fn a_full_scan_goes_through_shared_memory_and_wakes_the_waiter() {
         assert_eq!(publisher.subscriber_count(), 1);
         assert_eq!(subscriber.publisher_count(), 1);
 
-        assert_eq!(waiter.wait(Duration::from_millis(10)).expect("wait"), Wake::Timeout);
+        assert_eq!(
+            waiter.wait(Duration::from_millis(10)).expect("wait"),
+            Wake::Timeout
+        );
 
         let mut loan = publisher.loan_zeroed().expect("loan");
         assert!(loan.as_bytes().iter().all(|&b| b == 0));
@@ -41,7 +44,10 @@ fn a_full_scan_goes_through_shared_memory_and_wakes_the_waiter() {
         };
         assert_eq!(loan.send().expect("send"), 1);
 
-        assert_eq!(waiter.wait(Duration::from_secs(5)).expect("wait"), Wake::Events);
+        assert_eq!(
+            waiter.wait(Duration::from_secs(5)).expect("wait"),
+            Wake::Events
+        );
         let mut seen = 0;
         subscriber
             .drain(|scan| {
@@ -54,7 +60,10 @@ fn a_full_scan_goes_through_shared_memory_and_wakes_the_waiter() {
             .expect("drain");
         assert_eq!(seen, 1);
         // The wake-up was consumed: nothing new, so the next wait times out.
-        assert_eq!(waiter.wait(Duration::from_millis(10)).expect("wait"), Wake::Timeout);
+        assert_eq!(
+            waiter.wait(Duration::from_millis(10)).expect("wait"),
+            Wake::Timeout
+        );
         assert_eq!(publisher.stats().sent, 1);
     }
     let left = Bus::close_domain(&config).expect("close");
@@ -112,7 +121,10 @@ fn realtime_drops_when_a_subscriber_is_full_and_counts_it() {
     let mut seqs = Vec::new();
     subscriber.drain(|m| seqs.push(m.trace.seq)).expect("drain");
     // The oldest are kept; the newest that found the buffer full were dropped and counted.
-    assert_eq!(seqs, (0..LidarScan::SUBSCRIBER_BUFFER as u64).collect::<Vec<_>>());
+    assert_eq!(
+        seqs,
+        (0..LidarScan::SUBSCRIBER_BUFFER as u64).collect::<Vec<_>>()
+    );
 }
 
 #[test]

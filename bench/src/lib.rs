@@ -1,0 +1,11 @@
+//! Benchmarks of AEOS onboard.
+//!
+//! Every figure is measured, across real processes where the shipped system crosses them,
+//! and reported as percentiles of an HdrHistogram recorded in nanoseconds.
+//!
+//! - [`transport`]: one publish -> receive hop of a full `LidarScan` between two processes,
+//!   zero-copy through `aeos-bus` (iceoryx2) against a copy through a Unix domain socket.
+
+pub mod transport;
+
+pub use transport::BenchError;

@@ -1,0 +1,216 @@
+//! Foxglove messages for viewing what a raw message holds.
+
+use aeos_types::{
+    LidarPacket, LidarScan, MessageKind, Odometry, Panorama, RegisteredScan, PANORAMA_HI_HEIGHT,
+    PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH,
+};
+use foxglove::bytes::Bytes;
+use foxglove::messages::packed_element_field::NumericType;
+use foxglove::messages::{
+    FrameTransform, PackedElementField, PointCloud, Pose, PoseInFrame, Quaternion, RawImage,
+    Timestamp, Vector3,
+};
+use foxglove::{Encode, Schema};
+
+use crate::format::VIEW_PREFIX;
+use crate::message_buf::MessageBuf;
+
+/// One encoded viewing message.
+pub struct View {
+    pub topic: String,
+    pub schema: Schema,
+    pub encoding: String,
+    pub data: Vec<u8>,
+}
+
+/// The viewing messages of a raw message (none for kinds without a Foxglove form).
+pub fn views_of(message: &MessageBuf) -> Vec<View> {
+    let kind = message.kind();
+    let topic = |suffix: &str| format!("{VIEW_PREFIX}{}{suffix}", kind.topic());
+    let mut views = Vec::new();
+    match kind {
+        MessageKind::LidarScan => {
+            if let Some(scan) = message.view::<LidarScan>() {
+                let fields = [
+                    ("x", 0, NumericType::Float32),
+                    ("y", 4, NumericType::Float32),
+                    ("z", 8, NumericType::Float32),
+                    ("intensity", 12, NumericType::Float32),
+                    ("offset_ns", 16, NumericType::Uint32),
+                    ("rotor_angle", 20, NumericType::Float32),
+                ];
+                let data = bytemuck::cast_slice(scan.points()).to_vec();
+                push(
+                    &mut views,
+                    topic(""),
+                    &cloud(scan.end_time_ns, "lidar", 24, &fields, data),
+                );
+            }
+        }
+        MessageKind::LidarPacket => {
+            if let Some(packet) = message.view::<LidarPacket>() {
+                let fields = [
+                    ("x", 0, NumericType::Float32),
+                    ("y", 4, NumericType::Float32),
+                    ("z", 8, NumericType::Float32),
+                    ("intensity", 12, NumericType::Float32),
+                    ("offset_ns", 16, NumericType::Uint32),
+                    ("tag", 20, NumericType::Uint32),
+                ];
+                let data = bytemuck::cast_slice(packet.points()).to_vec();
+                push(
+                    &mut views,
+                    topic(""),
+                    &cloud(packet.time_ns, "lidar", 24, &fields, data),
+                );
+            }
+        }
+        MessageKind::RegisteredScan => {
+            if let Some(scan) = message.view::<RegisteredScan>() {
+                let fields = [
+                    ("x", 0, NumericType::Float32),
+                    ("y", 4, NumericType::Float32),
+                    ("z", 8, NumericType::Float32),
+                    ("intensity", 12, NumericType::Float32),
+                ];
+                let data = bytemuck::cast_slice(scan.points()).to_vec();
+                push(
+                    &mut views,
+                    topic(""),
+                    &cloud(scan.time_ns, "world", 16, &fields, data),
+                );
+            }
+        }
+        MessageKind::Panorama => {
+            if let Some(pano) = message.view::<Panorama>() {
+                let hi = depth_image(
+                    pano.time_ns,
+                    &pano.depth_hi,
+                    PANORAMA_HI_WIDTH,
+                    PANORAMA_HI_HEIGHT,
+                );
+                push(&mut views, topic(""), &hi);
+                let lo = depth_image(
+                    pano.time_ns,
+                    &pano.depth_lo,
+                    PANORAMA_LO_WIDTH,
+                    PANORAMA_LO_HEIGHT,
+                );
+                push(&mut views, topic("/lo"), &lo);
+            }
+        }
+        MessageKind::Odometry => {
+            if let Some(odom) = message.view::<Odometry>() {
+                let [px, py, pz] = odom.position;
+                let [qx, qy, qz, qw] = odom.orientation;
+                let pose = PoseInFrame {
+                    timestamp: Some(timestamp(odom.time_ns)),
+                    frame_id: "world".to_string(),
+                    pose: Some(Pose {
+                        position: Some(Vector3 {
+                            x: px,
+                            y: py,
+                            z: pz,
+                        }),
+                        orientation: Some(Quaternion {
+                            x: qx,
+                            y: qy,
+                            z: qz,
+                            w: qw,
+                        }),
+                    }),
+                };
+                push(&mut views, topic(""), &pose);
+                let transform = FrameTransform {
+                    timestamp: Some(timestamp(odom.time_ns)),
+                    parent_frame_id: "world".to_string(),
+                    child_frame_id: "body".to_string(),
+                    translation: Some(Vector3 {
+                        x: px,
+                        y: py,
+                        z: pz,
+                    }),
+                    rotation: Some(Quaternion {
+                        x: qx,
+                        y: qy,
+                        z: qz,
+                        w: qw,
+                    }),
+                };
+                push(&mut views, "foxglove/tf".to_string(), &transform);
+            }
+        }
+        _ => {}
+    }
+    views
+}
+
+fn push<M: Encode>(views: &mut Vec<View>, topic: String, message: &M) {
+    let Some(schema) = M::get_schema() else {
+        return;
+    };
+    let mut data = Vec::with_capacity(message.encoded_len().unwrap_or(1024));
+    if let Err(e) = message.encode(&mut data) {
+        tracing::warn!("cannot encode {topic} as {}: {e}", schema.name);
+        return;
+    }
+    views.push(View {
+        topic,
+        schema,
+        encoding: M::get_message_encoding(),
+        data,
+    });
+}
+
+fn timestamp(time_ns: u64) -> Timestamp {
+    let sec = (time_ns / 1_000_000_000).min(u32::MAX as u64) as u32;
+    Timestamp::new(sec, (time_ns % 1_000_000_000) as u32)
+}
+
+fn cloud(
+    time_ns: u64,
+    frame: &str,
+    stride: u32,
+    fields: &[(&str, u32, NumericType)],
+    data: Vec<u8>,
+) -> PointCloud {
+    PointCloud {
+        timestamp: Some(timestamp(time_ns)),
+        frame_id: frame.to_string(),
+        pose: Some(Pose {
+            position: Some(Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+            }),
+            orientation: Some(Quaternion {
+                x: 0.0,
+                y: 0.0,
+                z: 0.0,
+                w: 1.0,
+            }),
+        }),
+        point_stride: stride,
+        fields: fields
+            .iter()
+            .map(|&(name, offset, ty)| PackedElementField {
+                name: name.to_string(),
+                offset,
+                r#type: ty as i32,
+            })
+            .collect(),
+        data: Bytes::from(data),
+    }
+}
+
+fn depth_image(time_ns: u64, depth: &[f32], width: usize, height: usize) -> RawImage {
+    RawImage {
+        timestamp: Some(timestamp(time_ns)),
+        frame_id: "body".to_string(),
+        width: width as u32,
+        height: height as u32,
+        encoding: "32FC1".to_string(),
+        step: (width * 4) as u32,
+        data: Bytes::from(bytemuck::cast_slice(depth).to_vec()),
+    }
+}

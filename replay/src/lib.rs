@@ -1,0 +1,27 @@
+//! Flight logs in MCAP.
+//!
+//! Every topic is logged as its raw `aeos-types` bytes on a channel of its own (see
+//! [`format`]), so that [`replay`] publishes exactly what was recorded; point clouds, depth
+//! panoramas and poses are logged a second time as Foxglove messages for viewing. MCAP writing
+//! allocates and may stall for milliseconds, so it lives here, in the recorder's writer
+//! thread, never in a real-time stage.
+
+mod error;
+pub mod format;
+mod foxglove_view;
+mod message_buf;
+mod reader;
+mod recorder;
+mod reorder;
+mod replayer;
+mod schedule;
+pub mod synthetic;
+mod writer;
+
+pub use error::LogError;
+pub use message_buf::MessageBuf;
+pub use reader::{FlightLog, LogSummary, RawRecord, TopicSummary};
+pub use recorder::{record, RecordOptions, RecordReport};
+pub use reorder::TimeOrdered;
+pub use replayer::{replay, ReplayOptions, ReplayReport, Speed};
+pub use writer::{FlightWriter, WriterOptions};

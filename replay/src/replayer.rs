@@ -1,0 +1,242 @@
+use std::collections::{BTreeMap, HashMap};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use aeos_bus::{monotonic_ns, open_byte_publisher, Bus, BytePublisher};
+use aeos_types::{MessageKind, Stage, Trace};
+
+use crate::schedule::sleep_until;
+use crate::{FlightLog, LogError, RawRecord, TimeOrdered};
+
+/// How fast a log is played.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Speed {
+    /// Log time divided by this factor (1.0 = as recorded).
+    Factor(f64),
+    /// As fast as subscribers take the messages (use lossless delivery).
+    Max,
+}
+
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    pub speed: Speed,
+    /// Start again at the end, shifting log times so that time keeps increasing.
+    pub looped: bool,
+    /// Topics to play (all raw topics of the file when `None`).
+    pub topics: Option<Vec<MessageKind>>,
+    /// Wait until every played topic has this many subscribers before the first message.
+    pub wait_subscribers: usize,
+    pub wait_timeout: Duration,
+    /// How far topics may interleave out of log-time order in the file.
+    pub reorder_window: Duration,
+    /// Overwrite the source stamp of each message with its publish time (for latency runs);
+    /// off, the messages go out byte for byte as recorded.
+    pub restamp: bool,
+    /// A message published later than this after its deadline counts as late.
+    pub late_after: Duration,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            speed: Speed::Factor(1.0),
+            looped: false,
+            topics: None,
+            wait_subscribers: 1,
+            wait_timeout: Duration::from_secs(10),
+            reorder_window: Duration::from_secs(1),
+            restamp: false,
+            late_after: Duration::from_millis(1),
+        }
+    }
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ReplayReport {
+    pub published: u64,
+    pub per_topic: BTreeMap<String, u64>,
+    /// Messages left out because they were bad (out of order, oversized).
+    pub skipped: u64,
+    pub late: u64,
+    pub max_late_us: f64,
+    /// Deliveries the bus gave up because a subscriber stayed full.
+    pub dropped: u64,
+    /// Log time covered, and the wall time it took.
+    pub log_span_s: f64,
+    pub wall_s: f64,
+    /// Problems met in the file, in order; a corrupt or truncated end is the last.
+    pub errors: Vec<String>,
+    pub interrupted: bool,
+}
+
+impl ReplayReport {
+    /// How many times faster than recorded the replay ran.
+    pub fn speedup(&self) -> f64 {
+        if self.wall_s > 0.0 {
+            self.log_span_s / self.wall_s
+        } else {
+            0.0
+        }
+    }
+}
+
+const STAMP_OFFSET: usize = core::mem::offset_of!(Trace, stamps_ns) + 8 * Stage::Source as usize;
+
+/// Publishes the raw messages of `log` on their topics on an absolute-deadline schedule.
+/// A reader thread parses and orders the file ahead of the publisher.
+pub fn replay(
+    bus: &Bus,
+    log: &FlightLog,
+    options: &ReplayOptions,
+) -> Result<ReplayReport, LogError> {
+    let summary = log.summary();
+    let kinds: Vec<MessageKind> = match &options.topics {
+        Some(kinds) => kinds.clone(),
+        None => summary.topics.values().map(|t| t.kind).collect(),
+    };
+    if kinds.is_empty() {
+        return Err(LogError::MissingTopic {
+            path: log.path().to_path_buf(),
+            topic: "(any raw AEOS topic)".to_string(),
+            available: "none".to_string(),
+        });
+    }
+    let mut publishers = HashMap::<MessageKind, Box<dyn BytePublisher>>::new();
+    for &kind in &kinds {
+        publishers.insert(kind, open_byte_publisher(bus, kind)?);
+    }
+    wait_for_subscribers(bus, &publishers, options)?;
+
+    let window_ns = options.reorder_window.as_nanos() as u64;
+    let mut report = ReplayReport::default();
+    let (to_publisher, records) = mpsc::sync_channel::<Result<RawRecord, LogError>>(512);
+    std::thread::scope(|scope| {
+        let reader_kinds = kinds.clone();
+        scope.spawn(move || {
+            let mut offset_ns = 0u64;
+            loop {
+                let mut last_ns = None;
+                let mut first_ns = None;
+                let mut fatal = false;
+                for item in TimeOrdered::new(log.raw_records(Some(&reader_kinds)), window_ns) {
+                    let item = item.map(|mut r| {
+                        first_ns.get_or_insert(r.log_time_ns);
+                        last_ns = Some(r.log_time_ns);
+                        r.log_time_ns += offset_ns;
+                        r
+                    });
+                    fatal |= matches!(
+                        item,
+                        Err(LogError::Corrupt { .. } | LogError::Truncated { .. })
+                    );
+                    if to_publisher.send(item).is_err() {
+                        return;
+                    }
+                }
+                let (Some(first), Some(last)) = (first_ns, last_ns) else {
+                    return;
+                };
+                if !options.looped || fatal {
+                    return;
+                }
+                // The next pass starts one mean message interval after this one ended.
+                offset_ns += last - first + 100_000_000;
+            }
+        });
+
+        let mut t0: Option<(u64, u64)> = None;
+        let mut first_log = None;
+        let mut last_log = 0;
+        for item in records.iter() {
+            let mut record = match item {
+                Ok(record) => record,
+                Err(e) => {
+                    tracing::warn!("{e}");
+                    if matches!(e, LogError::OutOfOrder { .. } | LogError::Oversized { .. }) {
+                        report.skipped += 1;
+                    }
+                    report.errors.push(e.to_string());
+                    continue;
+                }
+            };
+            let &mut (log_start, wall_start) =
+                t0.get_or_insert_with(|| (record.log_time_ns, monotonic_ns() + 5_000_000));
+            first_log.get_or_insert(record.log_time_ns);
+            last_log = record.log_time_ns;
+            if let Speed::Factor(factor) = options.speed {
+                let offset = (record.log_time_ns.saturating_sub(log_start)) as f64 / factor;
+                let deadline = wall_start + offset as u64;
+                sleep_until(deadline);
+                let late_ns = monotonic_ns().saturating_sub(deadline);
+                if late_ns > options.late_after.as_nanos() as u64 {
+                    report.late += 1;
+                }
+                report.max_late_us = report.max_late_us.max(late_ns as f64 / 1e3);
+            }
+            if bus.termination_requested() {
+                report.interrupted = true;
+                break;
+            }
+            if options.restamp && record.data.len() >= STAMP_OFFSET + 8 {
+                let now = monotonic_ns().to_le_bytes();
+                record.data[STAMP_OFFSET..STAMP_OFFSET + 8].copy_from_slice(&now);
+            }
+            let Some(publisher) = publishers.get_mut(&record.kind) else {
+                continue;
+            };
+            publisher.publish_bytes(&record.data)?;
+            report.published += 1;
+            *report
+                .per_topic
+                .entry(record.kind.topic().to_string())
+                .or_insert(0) += 1;
+        }
+        drop(records);
+        report.dropped = publishers.values().map(|p| p.stats().dropped).sum();
+        if let (Some((_, wall_start)), Some(first)) = (t0, first_log) {
+            report.wall_s = monotonic_ns().saturating_sub(wall_start) as f64 / 1e9;
+            report.log_span_s = last_log.saturating_sub(first) as f64 / 1e9;
+        }
+        Ok::<(), LogError>(())
+    })?;
+    Ok(report)
+}
+
+fn wait_for_subscribers(
+    bus: &Bus,
+    publishers: &HashMap<MessageKind, Box<dyn BytePublisher>>,
+    options: &ReplayOptions,
+) -> Result<(), LogError> {
+    if options.wait_subscribers == 0 {
+        return Ok(());
+    }
+    let deadline = monotonic_ns() + options.wait_timeout.as_nanos() as u64;
+    loop {
+        let missing: Vec<String> = publishers
+            .values()
+            .filter(|p| p.subscriber_count() < options.wait_subscribers)
+            .map(|p| {
+                format!(
+                    "{} ({} subscriber(s))",
+                    p.kind().topic(),
+                    p.subscriber_count()
+                )
+            })
+            .collect();
+        if missing.is_empty() {
+            return Ok(());
+        }
+        if monotonic_ns() > deadline || bus.termination_requested() {
+            return Err(LogError::Bus(aeos_bus::BusError::Wait {
+                reason: format!(
+                    "waited {:?} for {} subscriber(s) on every topic; still short: {}",
+                    options.wait_timeout,
+                    options.wait_subscribers,
+                    missing.join(", ")
+                ),
+            }));
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}

@@ -1,0 +1,52 @@
+//! The subcommands of `aeos`; each file is one command's thin shell over a library.
+
+mod bench;
+mod log;
+mod record;
+mod replay;
+mod service;
+mod up;
+
+use std::process::ExitCode;
+
+use clap::Subcommand;
+
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Start the onboard services and keep them running (restart on crash, stop on Ctrl-C).
+    Up(up::UpArgs),
+    /// Run one pipeline stage as its own process.
+    Service(service::ServiceArgs),
+    /// Record bus topics into an MCAP flight log.
+    Record(record::RecordArgs),
+    /// Publish a recorded flight log on the bus on its recorded schedule.
+    Replay(replay::ReplayArgs),
+    /// Inspect or generate flight logs.
+    #[command(subcommand)]
+    Log(log::LogCommand),
+    /// Benchmarks that print latency percentiles.
+    #[command(subcommand)]
+    Bench(bench::BenchCommand),
+}
+
+pub fn run(command: Command) -> anyhow::Result<ExitCode> {
+    match command {
+        Command::Up(args) => up::run(args),
+        Command::Service(args) => service::run(args),
+        Command::Record(args) => record::run(args),
+        Command::Replay(args) => replay::run(args),
+        Command::Log(command) => log::run(command),
+        Command::Bench(command) => bench::run(command),
+    }
+}
+
+/// Splits `a,b c` style topic lists given once or repeatedly.
+pub fn split_topics(topics: &[String]) -> Vec<String> {
+    topics
+        .iter()
+        .flat_map(|t| t.split(','))
+        .map(str::trim)
+        .filter(|t| !t.is_empty())
+        .map(str::to_string)
+        .collect()
+}

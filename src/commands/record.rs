@@ -1,0 +1,69 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use aeos_bus::{kind_of_topic, Bus, BusConfig};
+use aeos_replay::{record, RecordOptions, WriterOptions};
+use aeos_types::ALL_TOPICS;
+use clap::Args;
+
+use super::split_topics;
+
+#[derive(Debug, Args)]
+pub struct RecordArgs {
+    /// The MCAP file to write.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Topics to record, comma separated or repeated (default: every pipeline topic).
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Leave out the Foxglove viewing channels (raw channels only).
+    #[arg(long)]
+    pub no_views: bool,
+    /// Seconds between chunk flushes: the most a killed recorder can lose.
+    #[arg(long, default_value_t = 1.0)]
+    pub flush_every_s: f64,
+}
+
+pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
+    let names = split_topics(&args.topics);
+    let topics = if names.is_empty() {
+        ALL_TOPICS
+            .into_iter()
+            .filter(|k| *k != aeos_types::MessageKind::ServiceStatus)
+            .collect()
+    } else {
+        names
+            .iter()
+            .map(|n| kind_of_topic(n))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    if !(args.flush_every_s > 0.0 && args.flush_every_s.is_finite()) {
+        anyhow::bail!(
+            "--flush-every-s must be a positive number of seconds, got {}",
+            args.flush_every_s
+        );
+    }
+    let bus = Bus::open(BusConfig::from_env(), "record")?;
+    let options = RecordOptions {
+        out: args.out,
+        topics,
+        writer: WriterOptions {
+            foxglove_views: !args.no_views,
+            ..WriterOptions::default()
+        },
+        flush_every: Duration::from_secs_f64(args.flush_every_s),
+        service_name: "record".to_string(),
+    };
+    let report = record(&bus, &options)?;
+    for (topic, count) in &report.per_topic {
+        println!("{topic:<22} {count:>8}");
+    }
+    println!(
+        "recorded {} messages to {} ({} sequence gap(s))",
+        report.messages,
+        options.out.display(),
+        report.sequence_gaps
+    );
+    Ok(ExitCode::SUCCESS)
+}

@@ -1,0 +1,91 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use aeos_bus::{Bus, BusConfig};
+use aeos_replay::{replay, FlightLog, ReplayOptions, Speed};
+use clap::Args;
+
+use super::split_topics;
+
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// The MCAP flight log to play.
+    pub file: PathBuf,
+    /// Time factor: 2 plays twice as fast as recorded.
+    #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
+    pub speed: f64,
+    /// As fast as the subscribers take it (set AEOS_DELIVERY=lossless on every process to lose nothing).
+    #[arg(long)]
+    pub max: bool,
+    /// Start over at the end, time continuing.
+    #[arg(long = "loop")]
+    pub looped: bool,
+    /// Topics to play, comma separated or repeated (default: every raw topic in the file).
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Wait for this many subscribers on every played topic before starting (0: don't wait).
+    #[arg(long, default_value_t = 1)]
+    pub wait_subscribers: usize,
+    /// Seconds to wait for them.
+    #[arg(long, default_value_t = 10.0)]
+    pub wait_timeout_s: f64,
+    /// Overwrite each message's source stamp with its publish time (for latency runs).
+    #[arg(long)]
+    pub restamp: bool,
+}
+
+pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
+    let speed = if args.max {
+        Speed::Max
+    } else if args.speed > 0.0 && args.speed.is_finite() {
+        Speed::Factor(args.speed)
+    } else {
+        anyhow::bail!("--speed must be a positive factor, got {}", args.speed);
+    };
+    let log = FlightLog::open(&args.file)?;
+    let names = split_topics(&args.topics);
+    let topics = if names.is_empty() {
+        None
+    } else {
+        Some(log.resolve_topics(&names)?)
+    };
+    let bus = Bus::open(BusConfig::from_env(), "replay")?;
+    let options = ReplayOptions {
+        speed,
+        looped: args.looped,
+        topics,
+        wait_subscribers: args.wait_subscribers,
+        wait_timeout: Duration::from_secs_f64(args.wait_timeout_s.max(0.0)),
+        restamp: args.restamp,
+        ..ReplayOptions::default()
+    };
+    let report = replay(&bus, &log, &options)?;
+    for (topic, count) in &report.per_topic {
+        println!("{topic:<22} {count:>8}");
+    }
+    println!(
+        "published {} messages covering {:.2} s in {:.2} s ({:.1}x real time); {} late (> 1 ms), max lateness {:.0} us; {} skipped; {} dropped by full subscribers",
+        report.published,
+        report.log_span_s,
+        report.wall_s,
+        report.speedup(),
+        report.late,
+        report.max_late_us,
+        report.skipped,
+        report.dropped
+    );
+    if report.errors.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        for e in &report.errors {
+            eprintln!("error: {e}");
+        }
+        eprintln!(
+            "error: {} problem(s) in {}; what was readable was published",
+            report.errors.len(),
+            args.file.display()
+        );
+        Ok(ExitCode::from(2))
+    }
+}

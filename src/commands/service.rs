@@ -1,0 +1,37 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use aeos_bus::{Bus, BusConfig};
+use clap::{Args, ValueEnum};
+
+use crate::onboard_config::OnboardConfig;
+
+#[derive(Debug, Args)]
+pub struct ServiceArgs {
+    /// The stage to run.
+    pub name: ServiceName,
+    /// Onboard configuration (default: config/onboard.toml if present, else built-in defaults).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ServiceName {
+    /// Raw packets, IMU and encoder -> scans with per-point time and rotor angle.
+    Ingest,
+}
+
+pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
+    let (config, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
+    let bus = Bus::open(BusConfig::from_env(), service_node_name(args.name))?;
+    match args.name {
+        ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn service_node_name(name: ServiceName) -> &'static str {
+    match name {
+        ServiceName::Ingest => "ingest",
+    }
+}

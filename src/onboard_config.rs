@@ -1,0 +1,92 @@
+//! `config/onboard.toml`: which services `aeos up` runs and how each stage is set.
+
+use std::path::{Path, PathBuf};
+
+use aeos_ingest::IngestConfig;
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+/// The whole onboard configuration. Every section and field is optional; what is left out
+/// takes the documented default.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OnboardConfig {
+    pub supervisor: SupervisorConfig,
+    /// Services started by `aeos up`, in order (default: `ingest`).
+    pub services: Vec<ServiceEntry>,
+    pub ingest: IngestConfig,
+}
+
+/// How `aeos up` keeps its services running.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SupervisorConfig {
+    /// Seconds between status lines (default 1.0).
+    pub status_period_s: f64,
+    /// First restart delay after a crash, doubled per crash in a row (default 200 ms).
+    pub restart_backoff_initial_ms: u64,
+    /// Longest restart delay (default 5000 ms).
+    pub restart_backoff_max_ms: u64,
+    /// A service that ran this long is stable again: its backoff starts over (default 10 s).
+    pub stable_after_s: f64,
+    /// Time given to services to stop after SIGTERM before SIGKILL (default 3000 ms).
+    pub stop_timeout_ms: u64,
+}
+
+impl Default for SupervisorConfig {
+    fn default() -> Self {
+        Self {
+            status_period_s: 1.0,
+            restart_backoff_initial_ms: 200,
+            restart_backoff_max_ms: 5000,
+            stable_after_s: 10.0,
+            stop_timeout_ms: 3000,
+        }
+    }
+}
+
+/// One supervised process.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ServiceEntry {
+    pub name: String,
+    /// Arguments of `aeos` for this process (default: `service <name>` with this config).
+    #[serde(default)]
+    pub args: Option<Vec<String>>,
+}
+
+impl OnboardConfig {
+    pub fn load(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("cannot read the configuration {}", path.display()))?;
+        let mut config: OnboardConfig = toml::from_str(&text)
+            .with_context(|| format!("invalid configuration {}", path.display()))?;
+        if config.services.is_empty() {
+            config.services.push(ServiceEntry {
+                name: "ingest".to_string(),
+                args: None,
+            });
+        }
+        Ok(config)
+    }
+
+    /// The configuration file given, else `config/onboard.toml` if present, else defaults.
+    pub fn load_or_default(path: Option<&Path>) -> anyhow::Result<(Self, Option<PathBuf>)> {
+        match path {
+            Some(path) => Ok((Self::load(path)?, Some(path.to_path_buf()))),
+            None => {
+                let local = PathBuf::from("config/onboard.toml");
+                if local.exists() {
+                    Ok((Self::load(&local)?, Some(local)))
+                } else {
+                    let mut config = Self::default();
+                    config.services.push(ServiceEntry {
+                        name: "ingest".to_string(),
+                        args: None,
+                    });
+                    Ok((config, None))
+                }
+            }
+        }
+    }
+}

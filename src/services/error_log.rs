@@ -1,0 +1,20 @@
+/// Logs bad-input errors without flooding: the first few in full, then every 1000th.
+#[derive(Debug, Default)]
+pub struct ErrorLog {
+    count: u64,
+}
+
+impl ErrorLog {
+    const SHOWN: u64 = 10;
+
+    pub fn report(&mut self, what: &str, error: &dyn std::fmt::Display) {
+        self.count += 1;
+        if self.count <= Self::SHOWN || self.count % 1000 == 0 {
+            tracing::warn!("{what}: {error} (bad input #{}; skipped)", self.count);
+        }
+    }
+
+    pub fn count(&self) -> u64 {
+        self.count
+    }
+}

@@ -1,0 +1,173 @@
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use aeos_bus::BusConfig;
+
+use crate::onboard_config::{ServiceEntry, SupervisorConfig};
+
+/// One supervised process and its restart state.
+pub struct SupervisedChild {
+    pub name: String,
+    program: PathBuf,
+    args: Vec<String>,
+    env: Vec<(&'static str, String)>,
+    process: Option<Child>,
+    started: Instant,
+    pub restarts: u32,
+    crashes_in_a_row: u32,
+    restart_at: Option<Instant>,
+    pub last_exit: Option<String>,
+    backoff_initial: Duration,
+    backoff_max: Duration,
+    stable_after: Duration,
+}
+
+impl SupervisedChild {
+    pub fn new(
+        entry: &ServiceEntry,
+        config_path: Option<&Path>,
+        program: &Path,
+        bus: &BusConfig,
+        supervisor: &SupervisorConfig,
+    ) -> Self {
+        let args = entry.args.clone().unwrap_or_else(|| {
+            let mut args = vec!["service".to_string(), entry.name.clone()];
+            if let Some(path) = config_path {
+                args.push("--config".to_string());
+                args.push(path.display().to_string());
+            }
+            args
+        });
+        Self {
+            name: entry.name.clone(),
+            program: program.to_path_buf(),
+            args,
+            env: bus.to_env(),
+            process: None,
+            started: Instant::now(),
+            restarts: 0,
+            crashes_in_a_row: 0,
+            restart_at: None,
+            last_exit: None,
+            backoff_initial: Duration::from_millis(supervisor.restart_backoff_initial_ms),
+            backoff_max: Duration::from_millis(supervisor.restart_backoff_max_ms),
+            stable_after: Duration::from_secs_f64(supervisor.stable_after_s.max(0.0)),
+        }
+    }
+
+    pub fn pid(&self) -> Option<u32> {
+        self.process.as_ref().map(Child::id)
+    }
+
+    pub fn start(&mut self) {
+        let spawned = Command::new(&self.program)
+            .args(&self.args)
+            .envs(self.env.iter().map(|(k, v)| (*k, v.as_str())))
+            .stdin(Stdio::null())
+            .spawn();
+        match spawned {
+            Ok(child) => {
+                tracing::info!("{}: started, pid {}", self.name, child.id());
+                self.process = Some(child);
+                self.started = Instant::now();
+                self.restart_at = None;
+            }
+            Err(e) => {
+                tracing::error!(
+                    "{}: cannot start {} {:?}: {e}",
+                    self.name,
+                    self.program.display(),
+                    self.args
+                );
+                self.schedule_restart();
+            }
+        }
+    }
+
+    /// Notices an exit and restarts when the backoff has passed.
+    pub fn poll(&mut self) {
+        if let Some(child) = &mut self.process {
+            match child.try_wait() {
+                Ok(None) => return,
+                Ok(Some(status)) => {
+                    let how = describe_exit(status);
+                    tracing::warn!(
+                        "{}: exited ({how}) after {:.1} s",
+                        self.name,
+                        self.started.elapsed().as_secs_f64()
+                    );
+                    self.last_exit = Some(how);
+                    self.process = None;
+                    self.schedule_restart();
+                }
+                Err(e) => {
+                    tracing::warn!("{}: cannot query the process: {e}", self.name);
+                    return;
+                }
+            }
+        }
+        if let Some(at) = self.restart_at {
+            if Instant::now() >= at {
+                self.restarts += 1;
+                self.start();
+            }
+        }
+    }
+
+    fn schedule_restart(&mut self) {
+        if self.started.elapsed() >= self.stable_after {
+            self.crashes_in_a_row = 0;
+        }
+        let factor = 1u32 << self.crashes_in_a_row.min(16);
+        let delay = (self.backoff_initial * factor).min(self.backoff_max);
+        self.crashes_in_a_row += 1;
+        tracing::info!("{}: restarting in {} ms", self.name, delay.as_millis());
+        self.restart_at = Some(Instant::now() + delay);
+    }
+
+    pub fn request_stop(&mut self) {
+        self.restart_at = None;
+        if let Some(child) = &self.process {
+            // SAFETY: kill with a pid we spawned and have not reaped yet.
+            unsafe {
+                libc::kill(child.id() as libc::pid_t, libc::SIGTERM);
+            }
+        }
+    }
+
+    /// Waits for the process to end, killing it after `grace`.
+    pub fn wait_stopped(&mut self, grace: Duration) {
+        let Some(mut child) = self.process.take() else {
+            return;
+        };
+        let deadline = Instant::now() + grace;
+        loop {
+            match child.try_wait() {
+                Ok(Some(status)) => {
+                    self.last_exit = Some(describe_exit(status));
+                    return;
+                }
+                Ok(None) if Instant::now() < deadline => {
+                    std::thread::sleep(Duration::from_millis(20))
+                }
+                _ => {
+                    tracing::warn!("{}: did not stop within {grace:?}; killing it", self.name);
+                    let _ = child.kill();
+                    let _ = child.wait();
+                    self.last_exit = Some("killed at shutdown".to_string());
+                    return;
+                }
+            }
+        }
+    }
+}
+
+fn describe_exit(status: std::process::ExitStatus) -> String {
+    use std::os::unix::process::ExitStatusExt;
+    match (status.code(), status.signal()) {
+        (Some(code), _) => format!("exit code {code}"),
+        (None, Some(signal)) => format!("signal {signal}"),
+        _ => "unknown".to_string(),
+    }
+}

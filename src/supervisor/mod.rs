@@ -1,0 +1,88 @@
+//! `aeos up`: starts the configured services as child processes, restarts a crashed one
+//! with backoff, prints a status line per service, and stops them all on Ctrl-C.
+
+mod child;
+mod status_table;
+
+use std::path::Path;
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use aeos_bus::{Bus, BusConfig, Wake};
+use aeos_types::ServiceStatus;
+
+use crate::onboard_config::OnboardConfig;
+use child::SupervisedChild;
+use status_table::StatusTable;
+
+pub fn run(
+    config: &OnboardConfig,
+    config_path: Option<&Path>,
+    bus_config: BusConfig,
+) -> anyhow::Result<ExitCode> {
+    let exe = std::env::current_exe()?;
+    let mut children: Vec<SupervisedChild> = config
+        .services
+        .iter()
+        .map(|entry| {
+            SupervisedChild::new(entry, config_path, &exe, &bus_config, &config.supervisor)
+        })
+        .collect();
+    let period = Duration::from_secs_f64(config.supervisor.status_period_s.max(0.05));
+    {
+        let bus = Bus::open(bus_config.clone(), "supervisor")?;
+        let statuses = bus.subscriber::<ServiceStatus>()?;
+        let waiter = bus.waiter()?;
+        let _attached = waiter.attach(&statuses)?;
+        let mut table = StatusTable::default();
+        for child in &mut children {
+            child.start();
+        }
+        println!(
+            "[up] domain {}: {} service(s); Ctrl-C stops",
+            bus_config.domain,
+            children.len()
+        );
+        let mut last_print = Instant::now();
+        loop {
+            let wake = waiter.wait(Duration::from_millis(100))?;
+            statuses.drain(|s| table.update(s))?;
+            if wake == Wake::Stop {
+                break;
+            }
+            for child in &mut children {
+                child.poll();
+            }
+            if last_print.elapsed() >= period {
+                last_print = Instant::now();
+                for child in &children {
+                    println!("[up] {}", table.line(child));
+                }
+            }
+        }
+        println!("[up] stopping");
+        for child in &mut children {
+            child.request_stop();
+        }
+        let grace = Duration::from_millis(config.supervisor.stop_timeout_ms);
+        for child in &mut children {
+            child.wait_stopped(grace);
+        }
+        statuses.drain(|s| table.update(s))?;
+        for child in &children {
+            println!("[up] {}", table.line(child));
+        }
+    }
+    let left = Bus::close_domain(&bus_config)?;
+    if left.is_empty() {
+        println!(
+            "[up] stopped; no shared memory left in domain {}",
+            bus_config.domain
+        );
+        Ok(ExitCode::SUCCESS)
+    } else {
+        let names: Vec<String> = left.iter().map(|p| p.display().to_string()).collect();
+        tracing::warn!("shared memory left after shutdown: {}", names.join(", "));
+        Ok(ExitCode::from(3))
+    }
+}
