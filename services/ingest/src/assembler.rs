@@ -87,7 +87,7 @@ impl PendingScan {
             dropped_overflow: 0,
             closed_early: false,
             released: false,
-            points: Vec::new(),
+            points: Vec::with_capacity(SCAN_MAX_POINTS),
         }
     }
 

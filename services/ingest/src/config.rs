@@ -1,4 +1,4 @@
-//! Configuration of the ingest stage (the `[ingest]` table of the TOML configuration).
+//! Configuration of the ingest stage.
 
 use serde::{Deserialize, Serialize};
 

@@ -1,0 +1,257 @@
+//! Helpers of the cross-process tests: processes of the real `aeos` binary in a domain of
+//! their own, and the statuses they publish.
+
+#![allow(dead_code)]
+
+use std::collections::HashMap;
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use aeos_bus::{Bus, BusConfig, Delivery};
+use aeos_types::ServiceStatus;
+
+pub const AEOS: &str = env!("CARGO_BIN_EXE_aeos");
+
+/// A bus domain for one test, closed (and checked empty) at the end.
+pub struct Domain {
+    pub config: BusConfig,
+}
+
+impl Domain {
+    pub fn new(test: &str, delivery: Delivery) -> Self {
+        let config = BusConfig {
+            domain: format!("it{}_{test}", std::process::id()),
+            delivery,
+            ..BusConfig::default()
+        };
+        Self { config }
+    }
+
+    /// An `aeos` command that joins this domain.
+    pub fn aeos(&self, args: &[&str]) -> Command {
+        let mut command = Command::new(AEOS);
+        command
+            .args(args)
+            .envs(self.config.to_env())
+            .env("RUST_LOG", "info,iceoryx2=warn")
+            .stdin(Stdio::null());
+        command
+    }
+
+    pub fn spawn(&self, args: &[&str]) -> Proc {
+        Proc::spawn(self.aeos(args), args)
+    }
+
+    pub fn bus(&self, name: &str) -> Bus {
+        Bus::open(self.config.clone(), name).expect("join the test domain")
+    }
+}
+
+impl Drop for Domain {
+    fn drop(&mut self) {
+        let _ = Bus::close_domain(&self.config);
+    }
+}
+
+/// A child process whose stdout and stderr are collected line by line.
+pub struct Proc {
+    pub name: String,
+    child: Option<Child>,
+    pub stdout: Arc<Mutex<Vec<String>>>,
+    pub stderr: Arc<Mutex<Vec<String>>>,
+    status: Option<ExitStatus>,
+}
+
+impl Proc {
+    pub fn spawn(mut command: Command, args: &[&str]) -> Self {
+        command.stdout(Stdio::piped()).stderr(Stdio::piped());
+        let mut child = command.spawn().expect("spawn aeos");
+        let stdout = Arc::new(Mutex::new(Vec::new()));
+        let stderr = Arc::new(Mutex::new(Vec::new()));
+        let name = args.join(" ");
+        collect(
+            child.stdout.take().expect("piped stdout"),
+            stdout.clone(),
+            None,
+        );
+        collect(
+            child.stderr.take().expect("piped stderr"),
+            stderr.clone(),
+            Some(name.clone()),
+        );
+        Self {
+            name,
+            child: Some(child),
+            stdout,
+            stderr,
+            status: None,
+        }
+    }
+
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().map(Child::id).unwrap_or(0)
+    }
+
+    pub fn signal(&self, signal: i32) {
+        if let Some(child) = &self.child {
+            unsafe {
+                libc::kill(child.id() as libc::pid_t, signal);
+            }
+        }
+    }
+
+    /// Waits for the exit; panics (after killing it) when it takes longer than `timeout`.
+    pub fn wait(&mut self, timeout: Duration) -> ExitStatus {
+        if let Some(status) = self.status {
+            return status;
+        }
+        let mut child = self.child.take().expect("process");
+        let deadline = Instant::now() + timeout;
+        loop {
+            if let Some(status) = child.try_wait().expect("try_wait") {
+                // Let the reader threads take the last lines.
+                std::thread::sleep(Duration::from_millis(50));
+                self.status = Some(status);
+                return status;
+            }
+            if Instant::now() > deadline {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!(
+                    "`aeos {}` did not exit within {timeout:?}\nstdout:\n{}\nstderr:\n{}",
+                    self.name,
+                    self.stdout_text(),
+                    self.stderr_text()
+                );
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    pub fn stdout_text(&self) -> String {
+        self.stdout.lock().map(|l| l.join("\n")).unwrap_or_default()
+    }
+
+    pub fn stderr_text(&self) -> String {
+        self.stderr.lock().map(|l| l.join("\n")).unwrap_or_default()
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        if let Some(mut child) = self.child.take() {
+            let _ = child.kill();
+            let _ = child.wait();
+        }
+    }
+}
+
+fn collect(
+    stream: impl std::io::Read + Send + 'static,
+    lines: Arc<Mutex<Vec<String>>>,
+    echo: Option<String>,
+) {
+    std::thread::spawn(move || {
+        for line in BufReader::new(stream).lines().map_while(Result::ok) {
+            if let Some(name) = &echo {
+                eprintln!("[{name}] {line}");
+            }
+            if let Ok(mut lines) = lines.lock() {
+                lines.push(line);
+            }
+        }
+    });
+}
+
+/// Runs `aeos args` to the end and returns (exit code, stdout, stderr).
+pub fn run_aeos(domain: &Domain, args: &[&str], timeout: Duration) -> (i32, String, String) {
+    let mut proc = domain.spawn(args);
+    let status = proc.wait(timeout);
+    (
+        status.code().unwrap_or(-1),
+        proc.stdout_text(),
+        proc.stderr_text(),
+    )
+}
+
+/// The newest `aeos/status` of each service in a domain, read by a node of the test's own.
+pub struct StatusWatch {
+    bus: Bus,
+    subscriber: aeos_bus::Subscriber<ServiceStatus>,
+    latest: HashMap<String, ServiceStatus>,
+}
+
+impl StatusWatch {
+    pub fn new(domain: &Domain) -> Self {
+        let bus = domain.bus("test_status_watch");
+        let subscriber = bus
+            .subscriber::<ServiceStatus>()
+            .expect("status subscriber");
+        Self {
+            bus,
+            subscriber,
+            latest: HashMap::new(),
+        }
+    }
+
+    pub fn poll(&mut self) -> &HashMap<String, ServiceStatus> {
+        let latest = &mut self.latest;
+        self.subscriber
+            .drain(|s| {
+                latest.insert(s.name.as_str().to_string(), *s);
+            })
+            .expect("read statuses");
+        &self.latest
+    }
+
+    /// Waits until `service` reports `messages_in >= count` and then stays there for a
+    /// status period; returns the final count. Panics with what it saw after `timeout`.
+    pub fn wait_for_input(&mut self, service: &str, count: u64, timeout: Duration) -> u64 {
+        let deadline = Instant::now() + timeout;
+        loop {
+            let seen = self.poll().get(service).map(|s| s.messages_in).unwrap_or(0);
+            if seen >= count {
+                return seen;
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{service} received {seen} of {count} messages within {timeout:?}"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    pub fn bus(&self) -> &Bus {
+        &self.bus
+    }
+}
+
+/// Waits until `predicate` holds, polling; panics with `what` after `timeout`.
+pub fn wait_until(what: &str, timeout: Duration, mut predicate: impl FnMut() -> bool) {
+    let deadline = Instant::now() + timeout;
+    while !predicate() {
+        assert!(
+            Instant::now() < deadline,
+            "timed out after {timeout:?} waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+pub fn temp_dir() -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix("aeos-it-")
+        .tempdir()
+        .expect("temp dir")
+}
+
+pub fn path_str(path: &Path) -> &str {
+    path.to_str().expect("utf-8 path")
+}
+
+pub fn file_in(dir: &tempfile::TempDir, name: &str) -> PathBuf {
+    dir.path().join(name)
+}
