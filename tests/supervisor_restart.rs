@@ -31,8 +31,14 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     let generated = file_in(&dir, "flight.mcap");
     let recorded = file_in(&dir, "scans.mcap");
     let config = file_in(&dir, "onboard.toml");
-    write_synthetic_log(&generated, &SyntheticFlight { duration_s: 8.0, ..SyntheticFlight::default() })
-        .expect("generate");
+    write_synthetic_log(
+        &generated,
+        &SyntheticFlight {
+            duration_s: 8.0,
+            ..SyntheticFlight::default()
+        },
+    )
+    .expect("generate");
     std::fs::write(
         &config,
         format!(
@@ -60,17 +66,31 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     unsafe {
         libc::kill(ingest_pid as libc::pid_t, libc::SIGKILL);
     }
-    wait_until("ingest restarted", Duration::from_secs(20), || {
-        matches!(alive(&snapshot(), "ingest"), Some((pid, 1)) if pid != ingest_pid)
-    });
-    assert_eq!(alive(&snapshot(), "record"), Some((record_pid, 0)), "the recorder kept running");
+    wait_until(
+        "ingest restarted",
+        Duration::from_secs(20),
+        || matches!(alive(&snapshot(), "ingest"), Some((pid, 1)) if pid != ingest_pid),
+    );
+    assert_eq!(
+        alive(&snapshot(), "record"),
+        Some((record_pid, 0)),
+        "the recorder kept running"
+    );
 
-    assert!(replay.wait(Duration::from_secs(60)).success(), "{}", replay.stderr_text());
+    assert!(
+        replay.wait(Duration::from_secs(60)).success(),
+        "{}",
+        replay.stderr_text()
+    );
     std::thread::sleep(Duration::from_millis(500));
     up.signal(libc::SIGINT);
     let status = up.wait(Duration::from_secs(30));
     let stdout = up.stdout_text();
-    assert!(status.success(), "aeos up failed:\n{stdout}\n{}", up.stderr_text());
+    assert!(
+        status.success(),
+        "aeos up failed:\n{stdout}\n{}",
+        up.stderr_text()
+    );
     assert!(stdout.contains("no shared memory left"), "{stdout}");
     assert!(Bus::shared_memory_files(&domain.config).is_empty());
 
@@ -88,10 +108,21 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     let log = FlightLog::open(&recorded).expect("open recording");
     let seqs: Vec<u64> = log
         .raw_records(Some(&[MessageKind::LidarScan]))
-        .map(|r| MessageKind::trace_of(&r.expect("clean log").data).expect("trace").seq)
+        .map(|r| {
+            MessageKind::trace_of(&r.expect("clean log").data)
+                .expect("trace")
+                .seq
+        })
         .collect();
     let missing: u64 = seqs.windows(2).map(|w| w[1].saturating_sub(w[0] + 1)).sum();
-    assert!(missing >= 1, "a restart must lose at least one scan: {seqs:?}");
+    assert!(
+        missing >= 1,
+        "a restart must lose at least one scan: {seqs:?}"
+    );
     assert_eq!(reported, missing, "{gap_line}");
-    assert!(seqs.len() >= 40, "scans before and after the restart: {}", seqs.len());
+    assert!(
+        seqs.len() >= 40,
+        "scans before and after the restart: {}",
+        seqs.len()
+    );
 }

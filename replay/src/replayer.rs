@@ -34,6 +34,10 @@ pub struct ReplayOptions {
     pub restamp: bool,
     /// A message published later than this after its deadline counts as late.
     pub late_after: Duration,
+    /// Time the publishers stay up after the last message. A subscriber maps a publisher's
+    /// shared memory when it next receives; one that wakes after the publisher is gone
+    /// would miss what it had not taken yet.
+    pub linger: Duration,
 }
 
 impl Default for ReplayOptions {
@@ -47,6 +51,7 @@ impl Default for ReplayOptions {
             reorder_window: Duration::from_secs(1),
             restamp: false,
             late_after: Duration::from_millis(1),
+            linger: Duration::from_millis(1000),
         }
     }
 }
@@ -200,6 +205,9 @@ pub fn replay(
         }
         Ok::<(), LogError>(())
     })?;
+    if report.published > 0 && !report.interrupted {
+        std::thread::sleep(options.linger);
+    }
     Ok(report)
 }
 

@@ -39,9 +39,7 @@ pub fn run(command: LogCommand) -> anyhow::Result<ExitCode> {
                     (t.last_ns - t.first_ns) as f64 / 1e9
                 );
             }
-            for e in &summary.errors {
-                eprintln!("error: {e}");
-            }
+            super::print_errors(&summary.errors);
             Ok(if summary.errors.is_empty() {
                 ExitCode::SUCCESS
             } else {

@@ -50,3 +50,14 @@ pub fn split_topics(topics: &[String]) -> Vec<String> {
         .map(str::to_string)
         .collect()
 }
+
+/// Prints problems found in a file: the first ten in full, then how many more.
+pub fn print_errors(errors: &[String]) {
+    const SHOWN: usize = 10;
+    for e in errors.iter().take(SHOWN) {
+        eprintln!("error: {e}");
+    }
+    if errors.len() > SHOWN {
+        eprintln!("error: ... and {} more", errors.len() - SHOWN);
+    }
+}

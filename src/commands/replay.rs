@@ -78,9 +78,7 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     if report.errors.is_empty() {
         Ok(ExitCode::SUCCESS)
     } else {
-        for e in &report.errors {
-            eprintln!("error: {e}");
-        }
+        super::print_errors(&report.errors);
         eprintln!(
             "error: {} problem(s) in {}; what was readable was published",
             report.errors.len(),

@@ -12,6 +12,9 @@ use crate::services::error_log::ErrorLog;
 /// waiting scans go out with held rotor angles.
 const ENCODER_SILENCE: Duration = Duration::from_millis(500);
 
+/// Time the publishers stay up after the last messages at shutdown.
+const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+
 /// The ingest process: `sensor/*` in, `lidar/scan`, `imu`, `encoder` out.
 ///
 /// Packets are taken only up to one scan period past the newest encoder sample, so that a
@@ -73,6 +76,8 @@ pub fn run(bus: &Bus, config: IngestConfig) -> anyhow::Result<()> {
         let counters = stage.counters(&inputs);
         if stopping {
             status.report(&counters);
+            // Subscribers that wake late still map our shared memory and take the last scans.
+            std::thread::sleep(SHUTDOWN_LINGER);
             tracing::info!(
                 "ingest: stopped ({} scans out, {} bad inputs)",
                 stage.scans.stats().sent,
