@@ -86,6 +86,9 @@ impl ReplayReport {
     }
 }
 
+/// Time given to subscribers to connect after they were found.
+const CONNECT_SETTLE: Duration = Duration::from_millis(300);
+
 const STAMP_OFFSET: usize = core::mem::offset_of!(Trace, stamps_ns) + 8 * Stage::Source as usize;
 
 /// Publishes the raw messages of `log` on their topics on an absolute-deadline schedule.
@@ -233,6 +236,12 @@ fn wait_for_subscribers(
             })
             .collect();
         if missing.is_empty() {
+            // Subscribers map a new publisher's memory on their next receive: wake them and
+            // give them a moment, or the first messages at full speed would be lost.
+            for publisher in publishers.values() {
+                publisher.wake_subscribers();
+            }
+            std::thread::sleep(CONNECT_SETTLE);
             return Ok(());
         }
         if monotonic_ns() > deadline || bus.termination_requested() {

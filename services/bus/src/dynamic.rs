@@ -13,6 +13,7 @@ pub trait BytePublisher {
     /// Publishes a message given as its bytes, possibly cut after its used length.
     fn publish_bytes(&mut self, bytes: &[u8]) -> Result<usize, BusError>;
     fn subscriber_count(&self) -> usize;
+    fn wake_subscribers(&self);
     fn stats(&self) -> PublisherStats;
 }
 
@@ -35,6 +36,9 @@ impl<T: Message> BytePublisher for Publisher<T> {
     }
     fn subscriber_count(&self) -> usize {
         Publisher::subscriber_count(self)
+    }
+    fn wake_subscribers(&self) {
+        Publisher::wake_subscribers(self)
     }
     fn stats(&self) -> PublisherStats {
         Publisher::stats(self)

@@ -1,6 +1,4 @@
 use std::ops::{Deref, DerefMut};
-use std::sync::atomic::{AtomicU64, Ordering};
-use std::sync::Arc;
 use std::time::Duration;
 
 use aeos_types::Message;
@@ -27,7 +25,7 @@ pub struct Publisher<T: Message> {
     notifier: Notifier<ipc::Service>,
     service: PubSubFactory<T>,
     sent: u64,
-    dropped: Arc<AtomicU64>,
+    dropped: u64,
 }
 
 /// A zeroed message in shared memory, to be written in place and sent.
@@ -42,12 +40,10 @@ impl<T: Message> Publisher<T> {
         events: EventFactory,
         config: &BusConfig,
     ) -> Result<Self, BusError> {
-        let dropped = Arc::new(AtomicU64::new(0));
         let max_block = match config.delivery {
             Delivery::Realtime => Duration::ZERO,
             Delivery::Lossless => config.max_block,
         };
-        let counter = dropped.clone();
         let port = service
             .publisher_builder()
             .backpressure_strategy(BackpressureStrategy::RetryUntilDelivered)
@@ -55,7 +51,6 @@ impl<T: Message> Publisher<T> {
                 if info.elapsed_time < max_block {
                     BackpressureAction::Retry
                 } else {
-                    counter.fetch_add(1, Ordering::Relaxed);
                     BackpressureAction::DiscardData
                 }
             })
@@ -70,7 +65,7 @@ impl<T: Message> Publisher<T> {
             notifier,
             service,
             sent: 0,
-            dropped,
+            dropped: 0,
         })
     }
 
@@ -124,15 +119,30 @@ impl<T: Message> Publisher<T> {
     }
 
     fn send_sample(&mut self, sample: SampleMut<ipc::Service, T, ()>) -> Result<usize, BusError> {
+        let subscribers = self.subscriber_count();
         let receivers = sample.send().map_err(|e| BusError::Send {
             topic: T::TOPIC.to_string(),
             reason: reason(e),
         })?;
         self.sent += 1;
+        // A subscriber whose buffer stayed full, or that has not yet mapped this publisher's
+        // memory (it does so on its next receive), did not get the sample.
+        let missed = subscribers.saturating_sub(receivers) as u64;
+        if missed > 0 {
+            self.dropped += missed;
+        }
         if let Err(e) = self.notifier.notify() {
             tracing::warn!("topic {}: cannot wake subscribers: {e:?}", T::TOPIC);
         }
         Ok(receivers)
+    }
+
+    /// Wakes the subscribers without data, so that they receive, which makes them map this
+    /// publisher's memory: until then a sample sent to them is lost.
+    pub fn wake_subscribers(&self) {
+        if let Err(e) = self.notifier.notify() {
+            tracing::warn!("topic {}: cannot wake subscribers: {e:?}", T::TOPIC);
+        }
     }
 
     /// Subscribers connected now.
@@ -143,7 +153,7 @@ impl<T: Message> Publisher<T> {
     pub fn stats(&self) -> PublisherStats {
         PublisherStats {
             sent: self.sent,
-            dropped: self.dropped.load(Ordering::Relaxed),
+            dropped: self.dropped,
         }
     }
 }
