@@ -91,6 +91,15 @@ const CONNECT_SETTLE: Duration = Duration::from_millis(300);
 
 const STAMP_OFFSET: usize = core::mem::offset_of!(Trace, stamps_ns) + 8 * Stage::Source as usize;
 
+/// How far a replay has come, reported about ten times a second.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReplayProgress {
+    pub published: u64,
+    /// Log time played, and the log time of one pass through the file.
+    pub log_done_s: f64,
+    pub log_total_s: f64,
+}
+
 /// Publishes the raw messages of `log` on their topics on an absolute-deadline schedule.
 /// A reader thread parses and orders the file ahead of the publisher.
 pub fn replay(
@@ -98,7 +107,27 @@ pub fn replay(
     log: &FlightLog,
     options: &ReplayOptions,
 ) -> Result<ReplayReport, LogError> {
+    replay_with_progress(bus, log, options, &mut |_| {})
+}
+
+/// [`replay`], calling `on_progress` as it goes.
+pub fn replay_with_progress(
+    bus: &Bus,
+    log: &FlightLog,
+    options: &ReplayOptions,
+    on_progress: &mut dyn FnMut(&ReplayProgress),
+) -> Result<ReplayReport, LogError> {
     let summary = log.summary();
+    let log_total_s = summary
+        .topics
+        .values()
+        .filter(|t| options.topics.as_ref().is_none_or(|k| k.contains(&t.kind)))
+        .fold(None, |span: Option<(u64, u64)>, t| {
+            Some(span.map_or((t.first_ns, t.last_ns), |(a, b)| {
+                (a.min(t.first_ns), b.max(t.last_ns))
+            }))
+        })
+        .map_or(0.0, |(a, b)| (b - a) as f64 / 1e9);
     let kinds: Vec<MessageKind> = match &options.topics {
         Some(kinds) => kinds.clone(),
         None => summary.topics.values().map(|t| t.kind).collect(),
@@ -154,6 +183,7 @@ pub fn replay(
         });
 
         let mut t0: Option<(u64, u64)> = None;
+        let mut last_progress_ns = 0u64;
         let mut first_log = None;
         let mut last_log = 0;
         for item in records.iter() {
@@ -199,6 +229,15 @@ pub fn replay(
                 .per_topic
                 .entry(record.kind.topic().to_string())
                 .or_insert(0) += 1;
+            let now = monotonic_ns();
+            if now.saturating_sub(last_progress_ns) > 100_000_000 {
+                last_progress_ns = now;
+                on_progress(&ReplayProgress {
+                    published: report.published,
+                    log_done_s: record.log_time_ns.saturating_sub(log_start) as f64 / 1e9,
+                    log_total_s,
+                });
+            }
         }
         drop(records);
         report.dropped = publishers.values().map(|p| p.stats().dropped).sum();

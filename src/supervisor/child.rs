@@ -1,4 +1,5 @@
 use std::path::{Path, PathBuf};
+use std::os::unix::process::CommandExt;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -61,11 +62,23 @@ impl SupervisedChild {
     }
 
     pub fn start(&mut self) {
-        let spawned = Command::new(&self.program)
+        let mut command = Command::new(&self.program);
+        command
             .args(&self.args)
             .envs(self.env.iter().map(|(k, v)| (*k, v.as_str())))
             .stdin(Stdio::null())
-            .spawn();
+            // Its own process group: a Ctrl-C reaches only the supervisor, which stops the
+            // services in order, upstream first, so that nothing in flight is lost.
+            .process_group(0);
+        // SAFETY: prctl is async-signal-safe; it makes the child end when the supervisor
+        // dies, so that no service outlives it.
+        unsafe {
+            command.pre_exec(|| {
+                libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                Ok(())
+            });
+        }
+        let spawned = command.spawn();
         match spawned {
             Ok(child) => {
                 tracing::info!("{}: started, pid {}", self.name, child.id());

@@ -61,11 +61,11 @@ pub fn run(
             }
         }
         println!("[up] stopping");
-        for child in &mut children {
-            child.request_stop();
-        }
+        // In start order, which is data-flow order: each service stops after the ones that
+        // feed it, and so still takes their last messages.
         let grace = Duration::from_millis(config.supervisor.stop_timeout_ms);
         for child in &mut children {
+            child.request_stop();
             child.wait_stopped(grace);
         }
         statuses.drain(|s| table.update(s))?;
