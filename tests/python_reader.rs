@@ -8,7 +8,6 @@
 mod common;
 
 use std::process::Command;
-use std::time::Duration;
 
 use aeos_bus::Delivery;
 use aeos_replay::synthetic::{write_synthetic_log, SyntheticFlight};
@@ -36,33 +35,15 @@ fn the_python_mcap_reader_validates_a_recording_and_decodes_its_point_clouds() {
     )
     .expect("generate");
     let domain = Domain::new("py", Delivery::Lossless);
-    let mut status = StatusWatch::new(&domain);
-    let mut ingest = domain.spawn(&["service", "ingest"]);
-    let mut recorder = domain.spawn(&[
-        "record",
-        "--out",
-        path_str(&recorded),
-        "--topics",
-        "sensor/lidar,lidar/scan",
-    ]);
-    let (code, stdout, stderr) = run_aeos(
+    // 1 s: 100 packets and 10 scans, the last released when ingest stops.
+    replay_through_ingest_into_recorder(
         &domain,
-        &[
-            "replay",
-            path_str(&generated),
-            "--max",
-            "--wait-subscribers",
-            "1",
-        ],
-        Duration::from_secs(60),
+        &generated,
+        &recorded,
+        "sensor/lidar,lidar/scan",
+        1,
+        (100 + 9, 100 + 10),
     );
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
-    status.wait_for_input("record", 100 + 9, Duration::from_secs(30));
-    ingest.signal(libc::SIGTERM);
-    ingest.wait(Duration::from_secs(10));
-    status.wait_for_input("record", 100 + 10, Duration::from_secs(30));
-    recorder.signal(libc::SIGINT);
-    assert!(recorder.wait(Duration::from_secs(20)).success());
 
     let script = concat!(env!("CARGO_MANIFEST_DIR"), "/scripts/check_mcap.py");
     let output = Command::new(python)

@@ -4,7 +4,6 @@
 mod common;
 
 use std::collections::BTreeMap;
-use std::time::Duration;
 
 use aeos_bus::Delivery;
 use aeos_ingest::{Ingest, IngestConfig};
@@ -119,53 +118,22 @@ fn replay_through_ingest_into_the_recorder_loses_nothing_and_changes_nothing() {
     assert_eq!(sensor_count, counts.packets + counts.imu + counts.encoder);
 
     let domain = Domain::new("a", Delivery::Lossless);
-    let mut status = StatusWatch::new(&domain);
-    let mut ingest = domain.spawn(&["service", "ingest"]);
-    let mut recorder = domain.spawn(&[
-        "record",
-        "--out",
-        path_str(&recorded),
-        "--topics",
-        "sensor/lidar,sensor/imu,sensor/encoder,lidar/scan,imu,encoder",
-    ]);
-    let (code, stdout, stderr) = run_aeos(
-        &domain,
-        &[
-            "replay",
-            path_str(&generated),
-            "--max",
-            "--wait-subscribers",
-            "2",
-        ],
-        Duration::from_secs(60),
-    );
-    assert_eq!(code, 0, "replay failed:\n{stdout}\n{stderr}");
-    assert!(
-        stdout.contains(&format!("published {sensor_count} messages")),
-        "{stdout}"
-    );
-
-    // Everything but the scans that only the end of the stream closes has been recorded...
     let before_finish = sensor_count + outputs - released_by_finish as u64;
-    status.wait_for_input("record", before_finish, Duration::from_secs(30));
-    // ... and the rest comes when ingest stops.
-    ingest.signal(libc::SIGTERM);
-    assert!(
-        ingest.wait(Duration::from_secs(10)).success(),
-        "{}",
-        ingest.stderr_text()
-    );
-    status.wait_for_input("record", sensor_count + outputs, Duration::from_secs(30));
-    recorder.signal(libc::SIGINT);
-    assert!(
-        recorder.wait(Duration::from_secs(20)).success(),
-        "{}",
-        recorder.stderr_text()
+    let (recorder_out, replay_out) = replay_through_ingest_into_recorder(
+        &domain,
+        &generated,
+        &recorded,
+        "sensor/lidar,sensor/imu,sensor/encoder,lidar/scan,imu,encoder",
+        2,
+        (before_finish, sensor_count + outputs),
     );
     assert!(
-        recorder.stdout_text().contains("(0 sequence gap(s))"),
-        "{}",
-        recorder.stdout_text()
+        replay_out.contains(&format!("published {sensor_count} messages")),
+        "{replay_out}"
+    );
+    assert!(
+        recorder_out.contains("(0 sequence gap(s))"),
+        "{recorder_out}"
     );
 
     let log = FlightLog::open(&recorded).expect("open recording");
@@ -207,7 +175,6 @@ fn replay_through_ingest_into_the_recorder_loses_nothing_and_changes_nothing() {
         .windows(2)
         .all(|w| MessageKind::trace_of(&w[1].data).unwrap().seq
             == MessageKind::trace_of(&w[0].data).unwrap().seq + 1));
-    drop(status);
     let left = aeos_bus::Bus::close_domain(&domain.config).expect("close");
     assert!(left.is_empty(), "shared memory left: {left:?}");
 }

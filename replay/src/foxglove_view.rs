@@ -31,14 +31,7 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
     match kind {
         MessageKind::LidarScan => {
             if let Some(scan) = message.view::<LidarScan>() {
-                let fields = [
-                    ("x", 0, NumericType::Float32),
-                    ("y", 4, NumericType::Float32),
-                    ("z", 8, NumericType::Float32),
-                    ("intensity", 12, NumericType::Float32),
-                    ("offset_ns", 16, NumericType::Uint32),
-                    ("rotor_angle", 20, NumericType::Float32),
-                ];
+                let fields = sensor_point_fields(("rotor_angle", NumericType::Float32));
                 let data = bytemuck::cast_slice(scan.points()).to_vec();
                 push(
                     &mut views,
@@ -49,14 +42,7 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
         }
         MessageKind::LidarPacket => {
             if let Some(packet) = message.view::<LidarPacket>() {
-                let fields = [
-                    ("x", 0, NumericType::Float32),
-                    ("y", 4, NumericType::Float32),
-                    ("z", 8, NumericType::Float32),
-                    ("intensity", 12, NumericType::Float32),
-                    ("offset_ns", 16, NumericType::Uint32),
-                    ("tag", 20, NumericType::Uint32),
-                ];
+                let fields = sensor_point_fields(("tag", NumericType::Uint32));
                 let data = bytemuck::cast_slice(packet.points()).to_vec();
                 push(
                     &mut views,
@@ -67,17 +53,12 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
         }
         MessageKind::RegisteredScan => {
             if let Some(scan) = message.view::<RegisteredScan>() {
-                let fields = [
-                    ("x", 0, NumericType::Float32),
-                    ("y", 4, NumericType::Float32),
-                    ("z", 8, NumericType::Float32),
-                    ("intensity", 12, NumericType::Float32),
-                ];
+                let fields = &sensor_point_fields(("", NumericType::Unknown))[..4];
                 let data = bytemuck::cast_slice(scan.points()).to_vec();
                 push(
                     &mut views,
                     topic(""),
-                    &cloud(scan.time_ns, "world", 16, &fields, data),
+                    &cloud(scan.time_ns, "world", 16, fields, data),
                 );
             }
         }
@@ -143,6 +124,19 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
         _ => {}
     }
     views
+}
+
+/// The fields of a 24-byte sensor point: x y z intensity (f32), offset_ns (u32), and a last
+/// 4-byte field of its own.
+fn sensor_point_fields(last: (&'static str, NumericType)) -> [(&'static str, u32, NumericType); 6] {
+    [
+        ("x", 0, NumericType::Float32),
+        ("y", 4, NumericType::Float32),
+        ("z", 8, NumericType::Float32),
+        ("intensity", 12, NumericType::Float32),
+        ("offset_ns", 16, NumericType::Uint32),
+        (last.0, 20, last.1),
+    ]
 }
 
 fn push<M: Encode>(views: &mut Vec<View>, topic: String, message: &M) {

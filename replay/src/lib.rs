@@ -23,5 +23,7 @@ pub use message_buf::MessageBuf;
 pub use reader::{FlightLog, LogSummary, RawRecord, TopicSummary};
 pub use recorder::{record, RecordOptions, RecordReport};
 pub use reorder::TimeOrdered;
-pub use replayer::{replay, replay_with_progress, ReplayOptions, ReplayProgress, ReplayReport, Speed};
+pub use replayer::{
+    replay, replay_with_progress, ReplayOptions, ReplayProgress, ReplayReport, Speed,
+};
 pub use writer::{FlightWriter, WriterOptions};

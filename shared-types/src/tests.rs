@@ -83,7 +83,7 @@ fn byte_round_trip_keeps_every_field() {
             z: f32::MAX,
             intensity: 0.25,
             offset_ns: 7 * i as u32,
-            rotor_angle: 6.283,
+            rotor_angle: 6.25,
         };
     }
     let bytes = bytemuck::bytes_of(&*scan).to_vec();

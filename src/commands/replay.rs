@@ -4,8 +4,8 @@ use std::time::Duration;
 
 use aeos_bus::{Bus, BusConfig};
 use aeos_replay::{replay_with_progress, FlightLog, ReplayOptions, Speed};
-use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 use super::split_topics;
 
@@ -69,10 +69,21 @@ pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
     );
     let looped = args.looped;
     let report = replay_with_progress(&bus, &log, &options, &mut |p| {
-        let fraction = if p.log_total_s > 0.0 { p.log_done_s / p.log_total_s } else { 0.0 };
-        let position = if looped { (fraction.fract() * 1000.0) as u64 } else { (fraction * 1000.0) as u64 };
+        let fraction = if p.log_total_s > 0.0 {
+            p.log_done_s / p.log_total_s
+        } else {
+            0.0
+        };
+        let position = if looped {
+            (fraction.fract() * 1000.0) as u64
+        } else {
+            (fraction * 1000.0) as u64
+        };
         bar.set_position(position.min(1000));
-        bar.set_message(format!("{:.1} / {:.1} s log time, {} messages", p.log_done_s, p.log_total_s, p.published));
+        bar.set_message(format!(
+            "{:.1} / {:.1} s log time, {} messages",
+            p.log_done_s, p.log_total_s, p.published
+        ));
     })?;
     bar.finish_and_clear();
     for (topic, count) in &report.per_topic {

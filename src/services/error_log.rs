@@ -9,7 +9,7 @@ impl ErrorLog {
 
     pub fn report(&mut self, what: &str, error: &dyn std::fmt::Display) {
         self.count += 1;
-        if self.count <= Self::SHOWN || self.count % 1000 == 0 {
+        if self.count <= Self::SHOWN || self.count.is_multiple_of(1000) {
             tracing::warn!("{what}: {error} (bad input #{}; skipped)", self.count);
         }
     }

@@ -255,3 +255,41 @@ pub fn path_str(path: &Path) -> &str {
 pub fn file_in(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
+
+/// Replays `generated` at full speed through an ingest process into a recorder of `topics`,
+/// then stops ingest (which releases its last, partial scan) and the recorder. `expected`
+/// are the recorder's message counts before and after ingest's stop. Returns the recorder's
+/// stdout and the replay's.
+pub fn replay_through_ingest_into_recorder(
+    domain: &Domain,
+    generated: &Path,
+    recorded: &Path,
+    topics: &str,
+    wait_subscribers: usize,
+    expected: (u64, u64),
+) -> (String, String) {
+    let t = Duration::from_secs(60);
+    let mut status = StatusWatch::new(domain);
+    let mut ingest = domain.spawn(&["service", "ingest"]);
+    let mut recorder = domain.spawn(&["record", "--out", path_str(recorded), "--topics", topics]);
+    let wait = wait_subscribers.to_string();
+    let (code, replay_out, stderr) = run_aeos(
+        domain,
+        &[
+            "replay",
+            path_str(generated),
+            "--max",
+            "--wait-subscribers",
+            &wait,
+        ],
+        t,
+    );
+    assert_eq!(code, 0, "replay failed:\n{replay_out}\n{stderr}");
+    status.wait_for_input("record", expected.0, t);
+    ingest.signal(libc::SIGTERM);
+    assert!(ingest.wait(t).success(), "{}", ingest.stderr_text());
+    status.wait_for_input("record", expected.1, t);
+    recorder.signal(libc::SIGINT);
+    assert!(recorder.wait(t).success(), "{}", recorder.stderr_text());
+    (recorder.stdout_text(), replay_out)
+}

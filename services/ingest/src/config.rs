@@ -114,9 +114,11 @@ mod tests {
         config.validate().expect("defaults are valid");
     }
 
+    type Breakage = (&'static str, fn(&mut IngestConfig));
+
     #[test]
     fn each_invalid_field_is_named_with_its_value() {
-        let cases: [(&str, fn(&mut IngestConfig)); 7] = [
+        let cases: [Breakage; 7] = [
             ("scan_period_ns", |c| c.scan_period_ns = 0),
             ("scan_period_ns", |c| {
                 c.scan_period_ns = u64::from(u32::MAX) + 1
