@@ -1,0 +1,1 @@
+//! Readers of real point-cloud maps.

@@ -1,0 +1,16 @@
+//! The point-cloud simulator of AEOS onboard.
+//!
+//! Scenes are geometry that rays can be cast against exactly (triangles, spheres,
+//! cylinders, disks for imported point clouds) with a flight path through their free space.
+//! A LiDAR model on a yaw rotor casts each return at the rotor angle and body pose of its
+//! own instant; the IMU and encoder are synthesised from the same trajectory. Everything is
+//! deterministic from a seed.
+
+pub mod import;
+pub mod motion;
+pub mod pose;
+pub mod raycast;
+pub mod rng;
+
+pub use pose::Pose;
+pub use rng::SimRng;

@@ -1,0 +1,1 @@
+//! Trajectories, IMU and encoder synthesis, motor dynamics.
