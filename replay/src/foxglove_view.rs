@@ -1,8 +1,8 @@
 //! Foxglove messages for viewing what a raw message holds.
 
 use aeos_types::{
-    LidarPacket, LidarScan, MessageKind, Odometry, Panorama, RegisteredScan, PANORAMA_HI_HEIGHT,
-    PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH,
+    GroundTruth, LidarPacket, LidarScan, MessageKind, Odometry, Panorama, RegisteredScan,
+    PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH,
 };
 use foxglove::bytes::Bytes;
 use foxglove::messages::packed_element_field::NumericType;
@@ -80,12 +80,15 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
                 push(&mut views, topic("/lo"), &lo);
             }
         }
-        MessageKind::Odometry => {
-            if let Some(odom) = message.view::<Odometry>() {
-                let [px, py, pz] = odom.position;
-                let [qx, qy, qz, qw] = odom.orientation;
+        MessageKind::Odometry | MessageKind::GroundTruth => {
+            let pose = match (message.view::<Odometry>(), message.view::<GroundTruth>()) {
+                (Some(o), _) => Some((o.time_ns, o.position, o.orientation, "body")),
+                (_, Some(g)) => Some((g.time_ns, g.position, g.orientation, "body_truth")),
+                _ => None,
+            };
+            if let Some((time_ns, [px, py, pz], [qx, qy, qz, qw], child)) = pose {
                 let pose = PoseInFrame {
-                    timestamp: Some(timestamp(odom.time_ns)),
+                    timestamp: Some(timestamp(time_ns)),
                     frame_id: "world".to_string(),
                     pose: Some(Pose {
                         position: Some(Vector3 {
@@ -103,9 +106,9 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
                 };
                 push(&mut views, topic(""), &pose);
                 let transform = FrameTransform {
-                    timestamp: Some(timestamp(odom.time_ns)),
+                    timestamp: Some(timestamp(time_ns)),
                     parent_frame_id: "world".to_string(),
-                    child_frame_id: "body".to_string(),
+                    child_frame_id: child.to_string(),
                     translation: Some(Vector3 {
                         x: px,
                         y: py,

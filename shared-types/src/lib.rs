@@ -22,7 +22,7 @@ pub use control::{MotorCommand, PolicyId, UncertaintyProfile};
 pub use limits::*;
 pub use message::{Message, MessageKind, ALL_TOPICS};
 pub use motion::{Encoder, Imu};
-pub use odometry::{Odometry, RegisteredScan, WorldPoint};
+pub use odometry::{GroundTruth, Odometry, RegisteredScan, WorldPoint};
 pub use panorama::Panorama;
 pub use scan::{scan_flags, LidarScan, ScanPoint};
 pub use sensor::{AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint};

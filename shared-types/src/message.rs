@@ -91,6 +91,7 @@ impl_message!(
     time = |m| m.time_ns
 );
 impl_message!(MotorCommand, "control/motor", 64, time = |m| m.time_ns);
+impl_message!(GroundTruth, "sim/ground_truth", 64, time = |m| m.time_ns);
 impl_message!(
     ServiceStatus,
     "aeos/status",
@@ -114,11 +115,12 @@ pub enum MessageKind {
     Panorama,
     UncertaintyProfile,
     MotorCommand,
+    GroundTruth,
     ServiceStatus,
 }
 
 /// Every topic of the pipeline, in data-flow order.
-pub const ALL_TOPICS: [MessageKind; 12] = [
+pub const ALL_TOPICS: [MessageKind; 13] = [
     MessageKind::LidarPacket,
     MessageKind::RawImu,
     MessageKind::RawEncoder,
@@ -130,6 +132,7 @@ pub const ALL_TOPICS: [MessageKind; 12] = [
     MessageKind::Panorama,
     MessageKind::UncertaintyProfile,
     MessageKind::MotorCommand,
+    MessageKind::GroundTruth,
     MessageKind::ServiceStatus,
 ];
 
@@ -181,6 +184,10 @@ macro_rules! with_message_type {
             }
             K::MotorCommand => {
                 type $T = $crate::MotorCommand;
+                $body
+            }
+            K::GroundTruth => {
+                type $T = $crate::GroundTruth;
                 $body
             }
             K::ServiceStatus => {

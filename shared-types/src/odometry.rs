@@ -47,3 +47,19 @@ impl RegisteredScan {
         &self.points[..(self.len as usize).min(SCAN_MAX_POINTS)]
     }
 }
+
+/// The simulator's truth at a scan's end (`sim/ground_truth`): `world_from_body` and the
+/// rotor, for evaluating odometry.
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable, ZeroCopySend)]
+#[repr(C)]
+pub struct GroundTruth {
+    pub trace: Trace,
+    pub time_ns: u64,
+    pub position: [f64; 3],
+    /// Unit quaternion x, y, z, w.
+    pub orientation: [f64; 4],
+    pub velocity: [f64; 3],
+    /// Rotor angle (unwrapped, rad) and speed (rad/s).
+    pub rotor_angle: f64,
+    pub rotor_speed: f64,
+}
