@@ -14,7 +14,6 @@ mod reader;
 mod recorder;
 mod reorder;
 mod replayer;
-mod schedule;
 pub mod synthetic;
 mod writer;
 

@@ -2,10 +2,9 @@ use std::collections::{BTreeMap, HashMap};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use aeos_bus::{monotonic_ns, open_byte_publisher, Bus, BytePublisher};
+use aeos_bus::{monotonic_ns, open_byte_publisher, sleep_until, Bus, BytePublisher};
 use aeos_types::{MessageKind, Stage, Trace};
 
-use crate::schedule::sleep_until;
 use crate::{FlightLog, LogError, RawRecord, TimeOrdered};
 
 /// How fast a log is played.

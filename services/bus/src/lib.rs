@@ -18,7 +18,7 @@ mod status;
 mod subscriber;
 mod waiter;
 
-pub use clock::monotonic_ns;
+pub use clock::{monotonic_ns, sleep_until};
 pub use config::{BusConfig, Delivery};
 
 pub use dynamic::{
