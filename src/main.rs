@@ -2,6 +2,7 @@
 
 mod commands;
 mod onboard_config;
+mod plots;
 mod services;
 mod supervisor;
 

@@ -15,6 +15,7 @@ pub struct OnboardConfig {
     /// Services started by `aeos up`, in order (default: `ingest`).
     pub services: Vec<ServiceEntry>,
     pub ingest: IngestConfig,
+    pub sim: crate::services::sim::SimServiceConfig,
 }
 
 /// How `aeos up` keeps its services running.

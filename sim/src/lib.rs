@@ -7,10 +7,15 @@
 //! deterministic from a seed.
 
 pub mod import;
+pub mod lidar;
 pub mod motion;
+pub mod open_loop;
 pub mod pose;
 pub mod raycast;
 pub mod rng;
+pub mod scene;
+mod simulator;
 
 pub use pose::Pose;
 pub use rng::SimRng;
+pub use simulator::{SensorFrame, Sim, SimConfig, SimError};

@@ -22,6 +22,14 @@ pub enum BenchCommand {
         #[arg(long)]
         json: Option<std::path::PathBuf>,
     },
+    /// Time to simulate one 20,000-point Mid-360 scan in each scene, one core and all cores.
+    SimScan {
+        /// Scans timed per scene and mode.
+        #[arg(long, default_value_t = 50)]
+        scans: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// The subscriber side of `transport` (started by it).
     #[command(hide = true)]
     TransportPeer {
@@ -61,6 +69,11 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)?;
             }
+            Ok(ExitCode::SUCCESS)
+        }
+        BenchCommand::SimScan { scans, seed } => {
+            let rows = aeos_bench::sim_scan::run_scan_bench(scans.max(1), seed)?;
+            println!("{}", aeos_bench::sim_scan::to_markdown(&rows));
             Ok(ExitCode::SUCCESS)
         }
         BenchCommand::TransportPeer { args } => {

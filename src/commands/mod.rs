@@ -5,6 +5,7 @@ mod log;
 mod record;
 mod replay;
 mod service;
+pub mod sim;
 mod up;
 
 use std::process::ExitCode;
@@ -24,6 +25,9 @@ pub enum Command {
     /// Inspect or generate flight logs.
     #[command(subcommand)]
     Log(log::LogCommand),
+    /// The simulator: scenes, pictures, recorded flights.
+    #[command(subcommand)]
+    Sim(sim::SimCommand),
     /// Benchmarks that print latency percentiles.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
@@ -36,6 +40,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Log(command) => log::run(command),
+        Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),
     }
 }

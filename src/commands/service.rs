@@ -19,6 +19,8 @@ pub struct ServiceArgs {
 pub enum ServiceName {
     /// Raw packets, IMU and encoder -> scans with per-point time and rotor angle.
     Ingest,
+    /// The simulator in real time: publishes sensor/* and sim/ground_truth, obeys control/motor.
+    Sim,
 }
 
 pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
@@ -26,6 +28,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let bus = Bus::open(BusConfig::from_env(), service_node_name(args.name))?;
     match args.name {
         ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
+        ServiceName::Sim => crate::services::sim::run(&bus, config.sim)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -33,5 +36,6 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
 fn service_node_name(name: ServiceName) -> &'static str {
     match name {
         ServiceName::Ingest => "ingest",
+        ServiceName::Sim => "sim",
     }
 }

@@ -1,0 +1,172 @@
+use std::time::Duration;
+
+use aeos_bus::{monotonic_ns, sleep_until, Bus, Publisher, ServiceCounters, StatusReporter};
+use aeos_sim::{Sim, SimConfig};
+use aeos_types::{GroundTruth, LidarPacket, Message, MotorCommand, RawEncoder, RawImu, Stage};
+use serde::{Deserialize, Serialize};
+
+use crate::commands::sim::{fill_ground_truth, FlightArgs};
+
+/// `[sim]` of the onboard configuration: what `aeos service sim` flies.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimServiceConfig {
+    /// A generated scene (default "road-tunnel").
+    pub scene: String,
+    /// mid360-tilted (default) or narrow70.
+    pub sensor: String,
+    pub seed: u64,
+    /// Time factor against real time (default 1.0).
+    pub speed: f64,
+    /// Rotor speed until the first `control/motor` command arrives, rad/s (default 8).
+    pub initial_rotor_speed: f64,
+}
+
+impl Default for SimServiceConfig {
+    fn default() -> Self {
+        Self {
+            scene: "road-tunnel".to_string(),
+            sensor: "mid360-tilted".to_string(),
+            seed: 1,
+            speed: 1.0,
+            initial_rotor_speed: 8.0,
+        }
+    }
+}
+
+/// The simulator as a process: publishes `sensor/*` and `sim/ground_truth` on the sensors'
+/// own schedule, and turns the rotor as `control/motor` says.
+pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
+    if !(config.speed > 0.0 && config.speed.is_finite()) {
+        anyhow::bail!(
+            "[sim] speed must be a positive factor, got {}",
+            config.speed
+        );
+    }
+    let flight = FlightArgs {
+        scene: Some(config.scene.clone()),
+        map: None,
+        trajectory: None,
+        sensor: config.sensor.clone(),
+        seed: config.seed,
+    };
+    let (scene, trajectory) = flight.load()?;
+    let sim_config = SimConfig {
+        sensor: flight.sensor()?,
+        seed: config.seed,
+        initial_rotor_speed: config.initial_rotor_speed,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::new(scene, trajectory, sim_config)?;
+    let mut frame = sim.new_frame();
+    let mut out = Outputs {
+        packets: bus.publisher::<LidarPacket>()?,
+        imu: bus.publisher::<RawImu>()?,
+        encoder: bus.publisher::<RawEncoder>()?,
+        truth: bus.publisher::<GroundTruth>()?,
+    };
+    let commands = bus.subscriber::<MotorCommand>()?;
+    let mut status = StatusReporter::new(bus, "sim", Duration::from_secs(1))?;
+    let mut command = None;
+    let t0 = sim.time_ns();
+    let wall0 = monotonic_ns() + 100_000_000;
+    let deadline = |t: u64| wall0 + ((t - t0) as f64 / config.speed) as u64;
+    tracing::info!(
+        "sim: flying {} with {}",
+        sim.scene().name,
+        sim.model().kind.name()
+    );
+    while !bus.termination_requested() {
+        commands.drain(|c| command = Some(c.angular_velocity))?;
+        if !sim.step(command, &mut frame)? {
+            tracing::info!("sim: the flight is over");
+            break;
+        }
+        out.publish_frame(&frame, &deadline)?;
+        status.maybe_report(&ServiceCounters {
+            messages_in: commands.stats().received,
+            messages_out: out.sent(),
+            drops: out.dropped(),
+            ..ServiceCounters::default()
+        });
+    }
+    Ok(())
+}
+
+struct Outputs {
+    packets: Publisher<LidarPacket>,
+    imu: Publisher<RawImu>,
+    encoder: Publisher<RawEncoder>,
+    truth: Publisher<GroundTruth>,
+}
+
+impl Outputs {
+    /// Publishes the frame's messages in time order, each when its data is complete.
+    fn publish_frame(
+        &mut self,
+        frame: &aeos_sim::SensorFrame,
+        deadline: &dyn Fn(u64) -> u64,
+    ) -> anyhow::Result<()> {
+        let (mut i, mut e, mut p) = (0, 0, 0);
+        let packets = &frame.packets[..frame.packet_count];
+        loop {
+            let times = [
+                frame.imu.get(i).map(|m| m.time_ns),
+                frame.encoder.get(e).map(|m| m.time_ns),
+                packets.get(p).map(|m| m.time_ns()),
+            ];
+            let Some((which, t)) = times
+                .iter()
+                .enumerate()
+                .filter_map(|(k, t)| t.map(|t| (k, t)))
+                .min_by_key(|x| x.1)
+            else {
+                break;
+            };
+            sleep_until(deadline(t));
+            let now = monotonic_ns();
+            match which {
+                0 => {
+                    let mut m = frame.imu[i];
+                    m.trace.stamp(Stage::Source, now);
+                    self.imu.publish_copy(&m)?;
+                    i += 1;
+                }
+                1 => {
+                    let mut m = frame.encoder[e];
+                    m.trace.stamp(Stage::Source, now);
+                    self.encoder.publish_copy(&m)?;
+                    e += 1;
+                }
+                _ => {
+                    let mut loan = self.packets.loan_zeroed()?;
+                    let used = packets[p].used_len();
+                    bytemuck::bytes_of_mut(&mut *loan)[..used]
+                        .copy_from_slice(&bytemuck::bytes_of(&*packets[p])[..used]);
+                    loan.trace.stamp(Stage::Source, now);
+                    loan.send()?;
+                    p += 1;
+                }
+            }
+        }
+        let mut truth = self.truth.loan_zeroed()?;
+        fill_ground_truth(&mut truth, frame);
+        truth.trace.stamp(Stage::Source, monotonic_ns());
+        truth.send()?;
+        Ok(())
+    }
+
+    fn sent(&self) -> u64 {
+        self.packets.stats().sent
+            + self.imu.stats().sent
+            + self.encoder.stats().sent
+            + self.truth.stats().sent
+    }
+
+    fn dropped(&self) -> u64 {
+        self.packets.stats().dropped
+            + self.imu.stats().dropped
+            + self.encoder.stats().dropped
+            + self.truth.stats().dropped
+    }
+}
