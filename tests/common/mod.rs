@@ -281,6 +281,8 @@ pub fn replay_through_ingest_into_recorder(
             "--max",
             "--wait-subscribers",
             &wait,
+            "--topics",
+            "sensor/lidar,sensor/imu,sensor/encoder",
         ],
         t,
     );

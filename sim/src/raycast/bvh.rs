@@ -26,10 +26,7 @@ const COST_INTERSECT: f64 = 1.0;
 /// binary depth by `SAH_DEPTH + 32`.
 const SAH_DEPTH: usize = 40;
 /// Traversal stack entries: a 4-wide node pushes at most 3, so `3 * depth + 1` suffice.
-const STACK: usize = 512;
-/// Children per node: two SSE vectors of four.
-const WIDTH: usize = 8;
-const HALVES: usize = WIDTH / 4;
+const STACK: usize = 256;
 /// Subtrees larger than this are built in parallel.
 const PARALLEL_MIN: usize = 16 * 1024;
 
@@ -40,9 +37,9 @@ const PARALLEL_MIN: usize = 16 * 1024;
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug)]
 struct Node {
-    b: [[[Vec4; 2]; 3]; HALVES],
-    child: [u32; WIDTH],
-    count: [u32; WIDTH],
+    b: [[Vec4; 2]; 3],
+    child: [u32; 4],
+    count: [u32; 4],
 }
 
 /// No primitive found yet.
@@ -112,23 +109,6 @@ struct Entry {
     t: f32,
 }
 
-#[cfg(raycast_stats)]
-pub mod stats {
-    use std::cell::Cell;
-    thread_local! { pub static C: [Cell<u64>; 6] = Default::default(); }
-    pub fn add(i: usize, n: u64) {
-        C.with(|c| c[i].set(c[i].get() + n));
-    }
-    pub fn take() -> [u64; 6] {
-        C.with(|c| std::array::from_fn(|i| c[i].replace(0)))
-    }
-}
-macro_rules! stat {
-    ($i:expr, $n:expr) => {
-        #[cfg(raycast_stats)]
-        stats::add($i, $n as u64);
-    };
-}
 pub(crate) struct Bvh {
     nodes: Vec<Node>,
     /// Primitives in leaf order.
@@ -397,7 +377,7 @@ impl Flattener {
     fn emit<'a>(&mut self, children: &'a [BuildNode; 2], depth: usize) -> u32 {
         self.depth = self.depth.max(depth);
         let mut kids: Vec<&'a BuildNode> = vec![&children[0], &children[1]];
-        while kids.len() < WIDTH {
+        while kids.len() < 4 {
             let widest = kids
                 .iter()
                 .enumerate()
@@ -418,16 +398,16 @@ impl Flattener {
 
         let at = self.nodes.len();
         let mut node = Node {
-            b: [[[Vec4::splat(f32::MAX), Vec4::splat(-f32::MAX)]; 3]; HALVES],
-            child: [0; WIDTH],
-            count: [0; WIDTH],
+            b: [[Vec4::splat(f32::MAX), Vec4::splat(-f32::MAX)]; 3],
+            child: [0; 4],
+            count: [0; 4],
         };
         for (k, kid) in kids.iter().enumerate() {
             let (l, h) = kid.bounds();
             let (l, h) = (l - self.center - self.pad, h - self.center + self.pad);
             for a in 0..3 {
-                node.b[k / 4][a][0][k % 4] = f32_down(l[a]);
-                node.b[k / 4][a][1][k % 4] = f32_up(h[a]);
+                node.b[a][0][k] = f32_down(l[a]);
+                node.b[a][1][k] = f32_up(h[a]);
             }
         }
         self.nodes.push(node);
@@ -510,11 +490,11 @@ impl Bvh {
         };
         flat.emit(children, 1);
         let depth = flat.depth;
-        // A node step pushes at most WIDTH - 1 entries, so the stack holds at most
-        // (WIDTH - 1) * depth. Cannot fail: the binary depth is at most SAH_DEPTH + 32
-        // and collapsing it to wider nodes does not deepen it.
+        // A node step pushes at most three entries, so the stack holds at most
+        // 3 * depth. Cannot fail: the binary depth is at most SAH_DEPTH + 32 and
+        // collapsing it to four children does not deepen it.
         assert!(
-            (WIDTH - 1) * depth < STACK,
+            3 * depth < STACK,
             "BVH depth {depth} exceeds the traversal stack"
         );
 
@@ -586,7 +566,6 @@ impl Bvh {
             }
         };
         let inv = [inv(0), inv(1), inv(2)];
-        stat!(0, 1);
         Some(Lane {
             o,
             d,
@@ -612,23 +591,16 @@ impl Bvh {
         let (mut cur, mut cur_count, mut sp) = (lane.cur, lane.cur_count, lane.sp as usize);
         'pop: {
             if cur_count == 0 {
-                stat!(1, 1);
                 let node = &self.nodes[cur as usize];
                 let (ray_o, inv, near) = (&lane.ray_o, &lane.inv, &lane.near);
-                let limit = Vec4::splat(lane.limit);
-                let mut tn = [Vec4::ZERO; HALVES];
-                let mut mask = 0;
-                for (h, b) in node.b.iter().enumerate() {
-                    let slab = |a: usize, which: usize| (b[a][which] - ray_o[a]) * inv[a];
-                    tn[h] = slab(0, near[0])
-                        .max(slab(1, near[1]))
-                        .max(slab(2, near[2]).max(Vec4::ZERO));
-                    let tf = slab(0, 1 - near[0])
-                        .min(slab(1, 1 - near[1]))
-                        .min(slab(2, 1 - near[2]).min(limit));
-                    mask |= tn[h].cmple(tf).bitmask() << (4 * h);
-                }
-                let tn: [f32; WIDTH] = std::array::from_fn(|k| tn[k / 4][k % 4]);
+                let slab = |a: usize, which: usize| (node.b[a][which] - ray_o[a]) * inv[a];
+                let tn = slab(0, near[0])
+                    .max(slab(1, near[1]))
+                    .max(slab(2, near[2]).max(Vec4::ZERO));
+                let tf = slab(0, 1 - near[0])
+                    .min(slab(1, 1 - near[1]))
+                    .min(slab(2, 1 - near[2]).min(Vec4::splat(lane.limit)));
+                let mask = tn.cmple(tf).bitmask();
                 if mask == 0 {
                     break 'pop;
                 }
@@ -639,9 +611,9 @@ impl Bvh {
                     (cur, cur_count) = (node.child[k0], node.count[k0]);
                 } else if rest & (rest - 1) == 0 {
                     // Two children: push the farther.
+                    let tn = tn.to_array();
                     let k1 = rest.trailing_zeros() as usize;
                     let (near_k, far_k) = if tn[k0] <= tn[k1] { (k0, k1) } else { (k1, k0) };
-                    stat!(4, 1);
                     stack[sp].write(Entry {
                         child: node.child[far_k],
                         count: node.count[far_k],
@@ -650,8 +622,9 @@ impl Bvh {
                     sp += 1;
                     (cur, cur_count) = (node.child[near_k], node.count[near_k]);
                 } else {
-                    // More: push all but the nearest, farthest first.
-                    let mut hit = [(0f32, 0usize); WIDTH];
+                    // Three or four: push all but the nearest, farthest first.
+                    let tn = tn.to_array();
+                    let mut hit = [(0f32, 0usize); 4];
                     let mut n = 0;
                     let mut m = mask;
                     while m != 0 {
@@ -666,7 +639,6 @@ impl Bvh {
                         hit[j] = (tn[k], k);
                         n += 1;
                     }
-                    stat!(4, n - 1);
                     for &(t, k) in &hit[..n - 1] {
                         stack[sp].write(Entry {
                             child: node.child[k],
@@ -682,8 +654,6 @@ impl Bvh {
                 return false;
             } else {
                 let first = cur as usize;
-                stat!(2, 1);
-                stat!(3, cur_count);
                 let leaf = &self.prims[first..first + cur_count as usize];
                 let mut found = false;
                 for (k, p) in leaf.iter().enumerate() {
@@ -715,7 +685,6 @@ impl Bvh {
             sp -= 1;
             // SAFETY: entries below `sp` have all been written.
             let e = unsafe { stack[sp].assume_init() };
-            stat!(5, 1);
             if e.t <= lane.limit {
                 (lane.cur, lane.cur_count, lane.sp) = (e.child, e.count, sp as u32);
                 return false;

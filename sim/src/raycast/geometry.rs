@@ -226,6 +226,14 @@ impl Geometry {
         out: &mut Vec<Option<Hit>>,
     ) {
         out.clear();
+        if std::env::var_os("NOLANES").is_some() {
+            out.extend(
+                origin_dirs
+                    .iter()
+                    .map(|&(o, d)| self.cast(o, d, min_range, max_range)),
+            );
+            return;
+        }
         let Some(bvh) = &self.bvh else {
             out.extend(
                 origin_dirs

@@ -6,7 +6,7 @@
 //! f32 boxes are padded so that they never hide a hit (see `bvh`). Occlusion is exact: the
 //! nearest surface with t in (min_range, max_range] wins.
 
-pub mod bvh;
+mod bvh;
 mod geometry;
 mod primitive;
 #[cfg(test)]
