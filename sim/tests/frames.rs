@@ -215,3 +215,48 @@ fn every_scene_generates_with_a_free_flight_of_the_papers_length() {
             .unwrap_or_else(|e| panic!("{}: {e}", kind.name()));
     }
 }
+
+#[test]
+fn a_flight_through_a_real_room_scan_sees_its_walls() {
+    let map = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/maps/room_scan1.pcd");
+    if !map.exists() {
+        eprintln!("SKIPPED: {} is absent", map.display());
+        return;
+    }
+    let mut points = aeos_sim::import::read_map(&map).expect("read the room scan");
+    points.points = aeos_sim::import::voxel_downsample(&points.points, 0.1);
+    // The scan was taken from the origin: fly a 1 m circle around it.
+    let waypoints: Vec<Waypoint> = (0..=20)
+        .map(|i| {
+            let a = i as f64 / 20.0 * std::f64::consts::TAU;
+            Waypoint {
+                time_ns: START + i * 500_000_000,
+                position: DVec3::new(a.cos() - 1.0, a.sin(), 0.0),
+                yaw: a,
+            }
+        })
+        .collect();
+    let path: Vec<DVec3> = waypoints.iter().map(|w| w.position).collect();
+    let scene = Scene::from_point_map("room_scan1", &points, path, 0.6).expect("scene");
+    let trajectory = Trajectory::from_waypoints(&waypoints).expect("trajectory");
+    let mut sim = Sim::new(Arc::new(scene), trajectory, SimConfig::default()).expect("sim");
+    let mut frame = sim.new_frame();
+    let mut returns = 0;
+    let mut total = 0;
+    for _ in 0..10 {
+        sim.step(Some(8.0), &mut frame).expect("step");
+        for packet in frame.packets() {
+            for p in packet.points() {
+                total += 1;
+                let range = (p.x * p.x + p.y * p.y + p.z * p.z).sqrt();
+                if range > 0.0 {
+                    returns += 1;
+                    assert!(range < 32.0, "the room is at most 29 m across: {range}");
+                }
+            }
+        }
+    }
+    eprintln!("room_scan1: {returns} returns of {total}");
+    assert!(returns as f64 > 0.8 * total as f64, "{returns} of {total}");
+}

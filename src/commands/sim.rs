@@ -44,6 +44,8 @@ pub enum SimCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Points, extent and median point of a real map (PCD, PLY, LAS/LAZ), to plan a flight in it.
+    MapInfo { map: PathBuf },
     /// Fly a scene with an open-loop rotor policy and write the sensor log with ground truth.
     Record(RecordArgs),
 }
@@ -180,6 +182,23 @@ pub fn run(command: SimCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         SimCommand::Record(args) => record(args),
+        SimCommand::MapInfo { map } => {
+            let points = read_map(&map)?.points;
+            let median = |axis: usize| {
+                let mut v: Vec<f64> = points.iter().map(|p| p.to_array()[axis]).collect();
+                v.sort_by(f64::total_cmp);
+                v[v.len() / 2]
+            };
+            let (min, max) = points.iter().fold(
+                (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+                |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+            );
+            println!("{}: {} points", map.display(), points.len());
+            println!("min    {:.3} {:.3} {:.3}", min.x, min.y, min.z);
+            println!("max    {:.3} {:.3} {:.3}", max.x, max.y, max.z);
+            println!("median {:.3} {:.3} {:.3}", median(0), median(1), median(2));
+            Ok(ExitCode::SUCCESS)
+        }
     }
 }
 

@@ -1,8 +1,8 @@
 //! A bounding volume hierarchy: binned-SAH construction of a binary tree (in parallel with
-//! rayon), collapsed into a 4-wide tree whose 128-byte nodes hold the f32 boxes of up to
-//! four children in SoA form, so that one SSE pass slab-tests all four. The traversal is
-//! iterative, nearest child first, with a fixed stack, and skips every subtree whose entry
-//! distance is beyond the nearest hit so far.
+//! rayon), collapsed into an 8-wide tree whose 256-byte nodes hold the f32 boxes of up to
+//! eight children in SoA form, so that one AVX pass (or two SSE passes) slab-tests all
+//! eight. The traversal is iterative, nearest child first, with a fixed stack, and skips
+//! every subtree whose entry distance is beyond the nearest hit so far.
 //!
 //! Precision: boxes are stored in f32 relative to the scene centre and padded outwards by
 //! `R * 2^-19` (R = half diagonal of the scene), which covers every rounding of the f32
@@ -10,6 +10,9 @@
 //! intersected in f64 against the caller's exact ray, so ranges are f64-exact. The ray is
 //! first clipped (in f64) against the padded root box and its f32 origin moved to the
 //! entry point, so that a ray from far outside the scene keeps the same guarantee.
+//!
+//! The AVX and SSE slab tests do the same f32 operations in the same order, so both give
+//! bit-identical results.
 
 use super::primitive::{Prepared, Primitive};
 use glam::{DVec3, Vec4};
@@ -19,86 +22,29 @@ use std::mem::MaybeUninit;
 const MAX_LEAF: usize = 8;
 /// SAH bins per axis.
 const BINS: usize = 16;
-/// Cost of visiting an interior node relative to one primitive test.
-const COST_TRAVERSAL: f64 = 1.0;
-const COST_INTERSECT: f64 = 1.0;
+/// SAH cost of visiting a node, in units of one triangle test.
+const COST_TRAVERSAL: f64 = 3.0;
 /// Below this depth the builder stops using SAH and splits at the median, which bounds the
 /// binary depth by `SAH_DEPTH + 32`.
 const SAH_DEPTH: usize = 40;
-/// Traversal stack entries: a 4-wide node pushes at most 3, so `3 * depth + 1` suffice.
-const STACK: usize = 256;
+/// Children per node.
+const WIDTH: usize = 8;
+/// Traversal stack entries: a node pushes at most WIDTH - 1, so `(WIDTH - 1) * depth`
+/// suffice (under 4 KiB, so that no stack probe is needed).
+const STACK: usize = 320;
 /// Subtrees larger than this are built in parallel.
 const PARALLEL_MIN: usize = 16 * 1024;
 
-/// Up to four child boxes, SoA: `b[axis][0]` holds the four lower bounds along the axis,
-/// `b[axis][1]` the four upper bounds. A child with `count == 0` is the interior node
+/// Up to eight child boxes, SoA: `b[axis][0]` holds the eight lower bounds along the axis,
+/// `b[axis][1]` the eight upper bounds. A child with `count == 0` is the interior node
 /// `child`; otherwise it is a leaf holding primitives `child .. child + count` of the
 /// leaf-ordered arrays. Unused slots have inverted boxes that no ray enters.
 #[repr(C, align(64))]
 #[derive(Clone, Copy, Debug)]
 struct Node {
-    b: [[Vec4; 2]; 3],
-    child: [u32; 4],
-    count: [u32; 4],
-}
-
-/// No primitive found yet.
-const NONE: u32 = u32::MAX;
-
-type Stack = [MaybeUninit<Entry>; STACK];
-
-/// One ray's traversal state (its stack is kept apart).
-#[derive(Clone, Copy)]
-struct Lane {
-    o: DVec3,
-    d: DVec3,
-    tmin: f64,
-    /// Ray parameter of the f32 frame's origin (the root box entry).
-    t0: f64,
-    ray_o: [Vec4; 3],
-    inv: [Vec4; 3],
-    near: [usize; 3],
-    /// Boxes entered beyond this (f32 frame) cannot hold a nearer hit.
-    limit: f32,
-    best_t: f64,
-    best: u32,
-    strict: bool,
-    cur: u32,
-    cur_count: u32,
-    sp: u32,
-}
-
-impl Lane {
-    const IDLE: Lane = Lane {
-        o: DVec3::ZERO,
-        d: DVec3::ZERO,
-        tmin: 0.0,
-        t0: 0.0,
-        ray_o: [Vec4::ZERO; 3],
-        inv: [Vec4::ZERO; 3],
-        near: [0; 3],
-        limit: 0.0,
-        best_t: 0.0,
-        best: NONE,
-        strict: false,
-        cur: 0,
-        cur_count: 0,
-        sp: 0,
-    };
-
-    fn found(&self) -> Option<Found> {
-        (self.best != NONE).then_some(Found {
-            t: self.best_t,
-            slot: self.best,
-        })
-    }
-}
-
-/// The box-frame traversal limit for a ray parameter t, rounded up.
-#[inline(always)]
-fn local_limit(t: f64, t0: f64) -> f32 {
-    const SLACK: f32 = 1.0 + 1.0 / (1u32 << 20) as f32;
-    ((t - t0) as f32) * SLACK
+    b: [[[f32; WIDTH]; 2]; 3],
+    child: [u32; WIDTH],
+    count: [u32; WIDTH],
 }
 
 /// A traversal stack entry: a child reference and its entry distance.
@@ -107,6 +53,82 @@ struct Entry {
     child: u32,
     count: u32,
     t: f32,
+}
+
+/// The f32 ray of the slab tests, in the box frame.
+struct Ray32 {
+    o: [f32; 3],
+    inv: [f32; 3],
+    /// Which bound (0 lower, 1 upper) is met first along each axis.
+    near: [usize; 3],
+}
+
+/// A slab test of the eight child boxes of a node: the mask of children entered with
+/// t in [0, limit] and their entry distances.
+trait SlabTest {
+    /// # Safety
+    /// The implementation's target features must be available.
+    unsafe fn test(node: &Node, ray: &Ray32, limit: f32) -> (u32, [f32; WIDTH]);
+}
+
+/// Portable: two 4-wide passes with glam (SSE2 on x86_64, NEON on aarch64).
+struct Portable;
+
+impl SlabTest for Portable {
+    #[inline(always)]
+    unsafe fn test(node: &Node, ray: &Ray32, limit: f32) -> (u32, [f32; WIDTH]) {
+        let mut mask = 0;
+        let mut tn = [0f32; WIDTH];
+        for h in 0..WIDTH / 4 {
+            let slab = |a: usize, which: usize| {
+                (Vec4::from_slice(&node.b[a][which][4 * h..4 * h + 4]) - Vec4::splat(ray.o[a]))
+                    * Vec4::splat(ray.inv[a])
+            };
+            let n = slab(0, ray.near[0])
+                .max(slab(1, ray.near[1]))
+                .max(slab(2, ray.near[2]).max(Vec4::ZERO));
+            let f = slab(0, 1 - ray.near[0])
+                .min(slab(1, 1 - ray.near[1]))
+                .min(slab(2, 1 - ray.near[2]).min(Vec4::splat(limit)));
+            mask |= n.cmple(f).bitmask() << (4 * h);
+            n.write_to_slice(&mut tn[4 * h..4 * h + 4]);
+        }
+        (mask, tn)
+    }
+}
+
+/// One 8-wide AVX pass: the same operations as [`Portable`], in the same order.
+#[cfg(target_arch = "x86_64")]
+struct Avx;
+
+#[cfg(target_arch = "x86_64")]
+impl SlabTest for Avx {
+    #[inline]
+    #[target_feature(enable = "avx")]
+    unsafe fn test(node: &Node, ray: &Ray32, limit: f32) -> (u32, [f32; WIDTH]) {
+        use std::arch::x86_64::*;
+        // SAFETY (all intrinsics): AVX is enabled for this function; the loads read
+        // [f32; 8] arrays of the node, and the store writes one.
+        let slab = |a: usize, which: usize| {
+            let b = _mm256_loadu_ps(node.b[a][which].as_ptr());
+            _mm256_mul_ps(
+                _mm256_sub_ps(b, _mm256_set1_ps(ray.o[a])),
+                _mm256_set1_ps(ray.inv[a]),
+            )
+        };
+        let n = _mm256_max_ps(
+            _mm256_max_ps(slab(0, ray.near[0]), slab(1, ray.near[1])),
+            _mm256_max_ps(slab(2, ray.near[2]), _mm256_setzero_ps()),
+        );
+        let f = _mm256_min_ps(
+            _mm256_min_ps(slab(0, 1 - ray.near[0]), slab(1, 1 - ray.near[1])),
+            _mm256_min_ps(slab(2, 1 - ray.near[2]), _mm256_set1_ps(limit)),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(n, f)) as u32;
+        let mut tn = [0f32; WIDTH];
+        _mm256_storeu_ps(tn.as_mut_ptr(), n);
+        (mask, tn)
+    }
 }
 
 pub(crate) struct Bvh {
@@ -121,6 +143,9 @@ pub(crate) struct Bvh {
     root_lo: DVec3,
     root_hi: DVec3,
     depth: usize,
+    /// Whether the AVX slab test can be used.
+    #[cfg(target_arch = "x86_64")]
+    avx: bool,
 }
 
 /// A primitive found by the traversal: its leaf-order slot and range.
@@ -134,6 +159,7 @@ struct BuildPrim {
     lo: DVec3,
     hi: DVec3,
     c: DVec3,
+    cost: f64,
 }
 
 enum BuildNode {
@@ -163,11 +189,21 @@ fn half_area(lo: DVec3, hi: DVec3) -> f64 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 
+/// SAH cost of intersecting a primitive, in units of one triangle test.
+fn intersect_cost(p: &Primitive) -> f64 {
+    match p {
+        Primitive::Triangle { .. } | Primitive::Disk { .. } => 1.0,
+        Primitive::Sphere { .. } => 1.5,
+        Primitive::Cylinder { .. } => 3.0,
+    }
+}
+
 #[derive(Clone, Copy)]
 struct Bin {
     lo: DVec3,
     hi: DVec3,
     n: usize,
+    cost: f64,
 }
 
 impl Bin {
@@ -175,6 +211,7 @@ impl Bin {
         lo: DVec3::INFINITY,
         hi: DVec3::NEG_INFINITY,
         n: 0,
+        cost: 0.0,
     };
 }
 
@@ -228,6 +265,7 @@ fn build_rec(prims: &[BuildPrim], idx: &mut [u32], offset: usize, depth: usize) 
                     b.lo = b.lo.min(p.lo);
                     b.hi = b.hi.max(p.hi);
                     b.n += 1;
+                    b.cost += p.cost;
                 }
             }
         }
@@ -237,29 +275,31 @@ fn build_rec(prims: &[BuildPrim], idx: &mut [u32], offset: usize, depth: usize) 
                 continue;
             }
             let bins = &bins[a];
-            // Right sweep: area and count of bins i.. .
+            // Right sweep: area, count and cost of bins i.. .
             let mut right_area = [0.0; BINS];
             let mut right_n = [0usize; BINS];
-            let (mut rlo, mut rhi, mut rn) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0);
+            let mut right_cost = [0.0; BINS];
+            let (mut rlo, mut rhi, mut rn, mut rc) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0, 0.0);
             for i in (1..BINS).rev() {
                 rlo = rlo.min(bins[i].lo);
                 rhi = rhi.max(bins[i].hi);
                 rn += bins[i].n;
+                rc += bins[i].cost;
                 right_area[i] = half_area(rlo, rhi);
                 right_n[i] = rn;
+                right_cost[i] = rc;
             }
-            let (mut llo, mut lhi, mut ln) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0);
+            let (mut llo, mut lhi, mut ln, mut lc) = (DVec3::INFINITY, DVec3::NEG_INFINITY, 0, 0.0);
             for i in 0..BINS - 1 {
                 llo = llo.min(bins[i].lo);
                 lhi = lhi.max(bins[i].hi);
                 ln += bins[i].n;
-                let rn = right_n[i + 1];
-                if ln == 0 || rn == 0 {
+                lc += bins[i].cost;
+                if ln == 0 || right_n[i + 1] == 0 {
                     continue;
                 }
                 let cost = COST_TRAVERSAL
-                    + COST_INTERSECT
-                        * (half_area(llo, lhi) * ln as f64 + right_area[i + 1] * rn as f64)
+                    + (half_area(llo, lhi) * lc + right_area[i + 1] * right_cost[i + 1])
                         / parent_area;
                 if best.is_none_or(|b| cost < b.2) {
                     best = Some((a, i, cost));
@@ -268,7 +308,7 @@ fn build_rec(prims: &[BuildPrim], idx: &mut [u32], offset: usize, depth: usize) 
         }
     }
 
-    let leaf_cost = COST_INTERSECT * n as f64;
+    let leaf_cost: f64 = idx.iter().map(|&i| prims[i as usize].cost).sum();
     let mid = match best {
         Some((_, _, cost)) if n <= MAX_LEAF && leaf_cost <= cost => return leaf,
         Some((axis, split, _)) => {
@@ -371,13 +411,21 @@ struct Flattener {
 }
 
 impl Flattener {
-    /// Emits the 4-wide node for a binary interior node with these children: the child
-    /// of largest surface area that is interior is replaced by its own two children until
-    /// there are four. Returns the node's index.
+    /// Emits the 8-wide node for a binary interior node with these children: their
+    /// children, then the child of largest surface area that is interior replaced by its
+    /// own two children until there are eight. Returns the node's index.
     fn emit<'a>(&mut self, children: &'a [BuildNode; 2], depth: usize) -> u32 {
         self.depth = self.depth.max(depth);
-        let mut kids: Vec<&'a BuildNode> = vec![&children[0], &children[1]];
-        while kids.len() < 4 {
+        // First both children's children (so that every path descends at least two binary
+        // levels per node, which bounds the depth and the stack), then greedily.
+        let mut kids: Vec<&'a BuildNode> = Vec::with_capacity(WIDTH);
+        for c in children {
+            match c {
+                BuildNode::Inner { children, .. } => kids.extend(children.iter()),
+                leaf => kids.push(leaf),
+            }
+        }
+        while kids.len() < WIDTH {
             let widest = kids
                 .iter()
                 .enumerate()
@@ -398,9 +446,9 @@ impl Flattener {
 
         let at = self.nodes.len();
         let mut node = Node {
-            b: [[Vec4::splat(f32::MAX), Vec4::splat(-f32::MAX)]; 3],
-            child: [0; 4],
-            count: [0; 4],
+            b: [[[f32::MAX; WIDTH], [-f32::MAX; WIDTH]]; 3],
+            child: [0; WIDTH],
+            count: [0; WIDTH],
         };
         for (k, kid) in kids.iter().enumerate() {
             let (l, h) = kid.bounds();
@@ -438,6 +486,7 @@ impl Bvh {
                     lo,
                     hi,
                     c: (lo + hi) * 0.5,
+                    cost: intersect_cost(p),
                 }
             })
             .collect();
@@ -490,11 +539,11 @@ impl Bvh {
         };
         flat.emit(children, 1);
         let depth = flat.depth;
-        // A node step pushes at most three entries, so the stack holds at most
-        // 3 * depth. Cannot fail: the binary depth is at most SAH_DEPTH + 32 and
-        // collapsing it to four children does not deepen it.
+        // A node step pushes at most WIDTH - 1 entries. Cannot fail: the binary depth is
+        // at most SAH_DEPTH + 32 and each 8-wide node takes at least two binary levels, so
+        // depth <= 37.
         assert!(
-            3 * depth < STACK,
+            (WIDTH - 1) * depth < STACK,
             "BVH depth {depth} exceeds the traversal stack"
         );
 
@@ -512,6 +561,17 @@ impl Bvh {
             root_lo: lo - 2.0 * pad,
             root_hi: hi + 2.0 * pad,
             depth,
+            #[cfg(target_arch = "x86_64")]
+            avx: std::arch::is_x86_feature_detected!("avx"),
+        }
+    }
+
+    /// Uses the portable slab test even where AVX is available (to test that both agree).
+    #[cfg(test)]
+    pub(crate) fn force_portable(&mut self) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            self.avx = false;
         }
     }
 
@@ -531,10 +591,53 @@ impl Bvh {
         self.index[slot as usize]
     }
 
-    /// Sets up the traversal of the ray o + t d for t in (tmin, tmax] (t < tmax strictly
-    /// if `strict`); None if it misses the root box. Inputs must be finite, tmin <= tmax.
+    /// Nearest (or, with `ANY`, any) primitive hit with t in (tmin, tmax] along o + t d
+    /// (t < tmax strictly if `strict`). Inputs must be finite, tmin <= tmax.
+    #[inline]
+    pub(crate) fn traverse<const ANY: bool>(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        tmax: f64,
+        strict: bool,
+    ) -> Option<Found> {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx {
+            // SAFETY: AVX was detected at build time.
+            return unsafe { self.traverse_avx::<ANY>(o, d, tmin, tmax, strict) };
+        }
+        // SAFETY: the portable test needs no target feature.
+        unsafe { self.traverse_with::<ANY, Portable>(o, d, tmin, tmax, strict) }
+    }
+
+    /// # Safety
+    /// AVX must be available.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn traverse_avx<const ANY: bool>(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        tmax: f64,
+        strict: bool,
+    ) -> Option<Found> {
+        // SAFETY: AVX is enabled here.
+        unsafe { self.traverse_with::<ANY, Avx>(o, d, tmin, tmax, strict) }
+    }
+
+    /// # Safety
+    /// `T`'s target features must be available.
     #[inline(always)]
-    fn start(&self, o: DVec3, d: DVec3, tmin: f64, tmax: f64, strict: bool) -> Option<Lane> {
+    unsafe fn traverse_with<const ANY: bool, T: SlabTest>(
+        &self,
+        o: DVec3,
+        d: DVec3,
+        tmin: f64,
+        tmax: f64,
+        strict: bool,
+    ) -> Option<Found> {
         // Clip against the padded root box in f64.
         let inv64 = DVec3::ONE / d;
         let mut t0 = tmin;
@@ -566,65 +669,50 @@ impl Bvh {
             }
         };
         let inv = [inv(0), inv(1), inv(2)];
-        Some(Lane {
-            o,
-            d,
-            tmin,
-            t0,
-            ray_o: [start.x as f32, start.y as f32, start.z as f32].map(Vec4::splat),
-            // Which bound is met first along each axis: the lower one if the ray goes up.
+        let ray = Ray32 {
+            o: [start.x as f32, start.y as f32, start.z as f32],
+            inv,
             near: inv.map(|i| usize::from(i < 0.0)),
-            inv: inv.map(Vec4::splat),
-            limit: local_limit(t1, t0),
-            best_t: tmax,
-            best: NONE,
-            strict,
-            cur: 0,
-            cur_count: 0,
-            sp: 0,
-        })
-    }
+        };
+        const SLACK: f32 = 1.0 + 1.0 / (1u32 << 20) as f32;
+        let local_limit = |t: f64| ((t - t0) as f32) * SLACK;
+        let mut limit = local_limit(t1);
 
-    /// Advances the traversal by one node or one leaf; true when it has finished.
-    #[inline(always)]
-    fn step<const ANY: bool>(&self, lane: &mut Lane, stack: &mut Stack) -> bool {
-        let (mut cur, mut cur_count, mut sp) = (lane.cur, lane.cur_count, lane.sp as usize);
-        'pop: {
+        let mut best_t = tmax;
+        let mut best: Option<u32> = None;
+
+        let mut stack = [MaybeUninit::<Entry>::uninit(); STACK];
+        let mut sp = 0usize;
+        let (mut cur, mut cur_count) = (0u32, 0u32);
+
+        loop {
             if cur_count == 0 {
                 let node = &self.nodes[cur as usize];
-                let (ray_o, inv, near) = (&lane.ray_o, &lane.inv, &lane.near);
-                let slab = |a: usize, which: usize| (node.b[a][which] - ray_o[a]) * inv[a];
-                let tn = slab(0, near[0])
-                    .max(slab(1, near[1]))
-                    .max(slab(2, near[2]).max(Vec4::ZERO));
-                let tf = slab(0, 1 - near[0])
-                    .min(slab(1, 1 - near[1]))
-                    .min(slab(2, 1 - near[2]).min(Vec4::splat(lane.limit)));
-                let mask = tn.cmple(tf).bitmask();
-                if mask == 0 {
-                    break 'pop;
-                }
-                let k0 = mask.trailing_zeros() as usize;
-                let rest = mask & (mask - 1);
-                if rest == 0 {
-                    // One child.
-                    (cur, cur_count) = (node.child[k0], node.count[k0]);
-                } else if rest & (rest - 1) == 0 {
-                    // Two children: push the farther.
-                    let tn = tn.to_array();
+                // SAFETY: the caller guarantees T's target features.
+                let (mask, tn) = unsafe { T::test(node, &ray, limit) };
+                if mask != 0 {
+                    let k0 = mask.trailing_zeros() as usize;
+                    let rest = mask & (mask - 1);
+                    if rest == 0 {
+                        // One child.
+                        (cur, cur_count) = (node.child[k0], node.count[k0]);
+                        continue;
+                    }
                     let k1 = rest.trailing_zeros() as usize;
-                    let (near_k, far_k) = if tn[k0] <= tn[k1] { (k0, k1) } else { (k1, k0) };
-                    stack[sp].write(Entry {
-                        child: node.child[far_k],
-                        count: node.count[far_k],
-                        t: tn[far_k],
-                    });
-                    sp += 1;
-                    (cur, cur_count) = (node.child[near_k], node.count[near_k]);
-                } else {
-                    // Three or four: push all but the nearest, farthest first.
-                    let tn = tn.to_array();
-                    let mut hit = [(0f32, 0usize); 4];
+                    if rest & (rest - 1) == 0 {
+                        // Two: push the farther.
+                        let (near, far) = if tn[k0] <= tn[k1] { (k0, k1) } else { (k1, k0) };
+                        stack[sp].write(Entry {
+                            child: node.child[far],
+                            count: node.count[far],
+                            t: tn[far],
+                        });
+                        sp += 1;
+                        (cur, cur_count) = (node.child[near], node.count[near]);
+                        continue;
+                    }
+                    // More: push all but the nearest, farthest first.
+                    let mut hit = [(0f32, 0usize); WIDTH];
                     let mut n = 0;
                     let mut m = mask;
                     while m != 0 {
@@ -649,134 +737,45 @@ impl Bvh {
                     }
                     let k = hit[n - 1].1;
                     (cur, cur_count) = (node.child[k], node.count[k]);
+                    continue;
                 }
-                (lane.cur, lane.cur_count, lane.sp) = (cur, cur_count, sp as u32);
-                return false;
             } else {
                 let first = cur as usize;
                 let leaf = &self.prims[first..first + cur_count as usize];
                 let mut found = false;
                 for (k, p) in leaf.iter().enumerate() {
-                    let t = p.intersect(lane.o, lane.d, lane.tmin);
-                    let accept = if lane.best == NONE && !lane.strict {
-                        t <= lane.best_t
+                    let t = p.intersect(o, d, tmin);
+                    let accept = if best.is_none() && !strict {
+                        t <= best_t
                     } else {
-                        t < lane.best_t
+                        t < best_t
                     };
                     if accept {
-                        lane.best_t = t;
-                        lane.best = (first + k) as u32;
+                        best_t = t;
+                        best = Some((first + k) as u32);
                         found = true;
                         if ANY {
-                            return true;
+                            return best.map(|slot| Found { t, slot });
                         }
                     }
                 }
                 if found {
-                    lane.limit = local_limit(lane.best_t, lane.t0);
+                    limit = local_limit(best_t);
                 }
             }
-        }
-        // Pop the next entry that can still hold a nearer hit.
-        loop {
-            if sp == 0 {
-                return true;
-            }
-            sp -= 1;
-            // SAFETY: entries below `sp` have all been written.
-            let e = unsafe { stack[sp].assume_init() };
-            if e.t <= lane.limit {
-                (lane.cur, lane.cur_count, lane.sp) = (e.child, e.count, sp as u32);
-                return false;
-            }
-        }
-    }
-
-    /// Nearest (or, with `ANY`, any) primitive hit with t in (tmin, tmax] along o + t d
-    /// (t < tmax strictly if `strict`). Inputs must be finite, tmin <= tmax.
-    #[inline]
-    pub(crate) fn traverse<const ANY: bool>(
-        &self,
-        o: DVec3,
-        d: DVec3,
-        tmin: f64,
-        tmax: f64,
-        strict: bool,
-    ) -> Option<Found> {
-        let mut lane = self.start(o, d, tmin, tmax, strict)?;
-        let mut stack = [MaybeUninit::<Entry>::uninit(); STACK];
-        while !self.step::<ANY>(&mut lane, &mut stack) {}
-        lane.found()
-    }
-
-    /// Nearest hits of the rays of `rays`, traversed `LANES` at a time, interleaved node by
-    /// node so that the processor overlaps their latencies.
-    #[inline]
-    pub(crate) fn traverse_many(&self, rays: &mut impl RaySource) {
-        const LANES: usize = 4;
-        let n = rays.len();
-        let mut stacks: [Stack; LANES] = [[MaybeUninit::<Entry>::uninit(); STACK]; LANES];
-        let mut lanes = [Lane::IDLE; LANES];
-        let mut ray_of = [usize::MAX; LANES];
-        let mut next = 0;
-        let mut active = 0;
-        for k in 0..LANES {
-            if self.refill(rays, &mut next, n, &mut lanes[k]) {
-                ray_of[k] = next - 1;
-                active += 1;
-            }
-        }
-        while active > 0 {
-            for k in 0..LANES {
-                if ray_of[k] == usize::MAX {
-                    continue;
+            // Pop the next entry that can still hold a nearer hit.
+            loop {
+                if sp == 0 {
+                    return best.map(|slot| Found { t: best_t, slot });
                 }
-                if self.step::<false>(&mut lanes[k], &mut stacks[k]) {
-                    rays.done(ray_of[k], lanes[k].found());
-                    if self.refill(rays, &mut next, n, &mut lanes[k]) {
-                        ray_of[k] = next - 1;
-                    } else {
-                        ray_of[k] = usize::MAX;
-                        active -= 1;
-                    }
+                sp -= 1;
+                // SAFETY: entries below `sp` have all been written.
+                let e = unsafe { stack[sp].assume_init() };
+                if e.t <= limit {
+                    (cur, cur_count) = (e.child, e.count);
+                    break;
                 }
             }
         }
     }
-
-    /// Starts the next ray (from `*next`) that enters the root box in `lane`; rays that
-    /// do not are done at once. False when there are no more rays.
-    #[inline(always)]
-    fn refill(
-        &self,
-        rays: &mut impl RaySource,
-        next: &mut usize,
-        n: usize,
-        lane: &mut Lane,
-    ) -> bool {
-        while *next < n {
-            let i = *next;
-            *next += 1;
-            match rays
-                .ray(i)
-                .and_then(|(o, d, tmin, tmax, strict)| self.start(o, d, tmin, tmax, strict))
-            {
-                Some(l) => {
-                    *lane = l;
-                    return true;
-                }
-                None => rays.done(i, None),
-            }
-        }
-        false
-    }
-}
-
-/// The rays of [`Bvh::traverse_many`] and where their results go.
-pub(crate) trait RaySource {
-    fn len(&self) -> usize;
-    /// Ray i as (origin, dir, tmin, tmax, strict), or None to skip it.
-    fn ray(&mut self, i: usize) -> Option<(DVec3, DVec3, f64, f64, bool)>;
-    /// The result for ray i, in no particular order.
-    fn done(&mut self, i: usize, found: Option<Found>);
 }

@@ -1,6 +1,6 @@
 //! The ray-castable scene: BVH primitives plus optional infinite planes.
 
-use super::bvh::{Bvh, Found, RaySource};
+use super::bvh::{Bvh, Found};
 use super::primitive::{facing, normal_is_usable, plane, Primitive};
 use glam::DVec3;
 
@@ -127,6 +127,14 @@ impl Geometry {
         Ok(geometry)
     }
 
+    /// Uses the portable slab test even where AVX is available (to test that both agree).
+    #[cfg(test)]
+    pub(crate) fn force_portable(&mut self) {
+        if let Some(bvh) = &mut self.bvh {
+            bvh.force_portable();
+        }
+    }
+
     /// The primitives, in the order given to `build` (what [`Hit::primitive`] indexes).
     pub fn primitives(&self) -> &[Primitive] {
         &self.primitives
@@ -226,72 +234,11 @@ impl Geometry {
         out: &mut Vec<Option<Hit>>,
     ) {
         out.clear();
-        if std::env::var_os("NOLANES").is_some() {
-            out.extend(
-                origin_dirs
-                    .iter()
-                    .map(|&(o, d)| self.cast(o, d, min_range, max_range)),
-            );
-            return;
-        }
-        let Some(bvh) = &self.bvh else {
-            out.extend(
-                origin_dirs
-                    .iter()
-                    .map(|&(o, d)| self.cast(o, d, min_range, max_range)),
-            );
-            return;
-        };
-        // Planes first (their hit bounds the BVH search), then the BVH, several rays
-        // interleaved; a BVH hit replaces the plane hit.
         out.extend(
             origin_dirs
                 .iter()
-                .map(|&(o, d)| self.cast_planes(o, d, min_range, max_range)),
+                .map(|&(o, d)| self.cast(o, d, min_range, max_range)),
         );
-        struct Rays<'a> {
-            geometry: &'a Geometry,
-            bvh: &'a Bvh,
-            origin_dirs: &'a [(DVec3, DVec3)],
-            min_range: f64,
-            max_range: f64,
-            out: &'a mut [Option<Hit>],
-        }
-        impl RaySource for Rays<'_> {
-            fn len(&self) -> usize {
-                self.origin_dirs.len()
-            }
-            #[inline]
-            fn ray(&mut self, i: usize) -> Option<(DVec3, DVec3, f64, f64, bool)> {
-                let (o, d) = self.origin_dirs[i];
-                if !(o.is_finite() && d.is_finite() && self.min_range <= self.max_range) {
-                    return None;
-                }
-                debug_assert!(
-                    (d.length_squared() - 1.0).abs() < 1e-6,
-                    "ray direction {d} is not unit length"
-                );
-                Some(match self.out[i] {
-                    Some(plane_hit) => (o, d, self.min_range, plane_hit.range, true),
-                    None => (o, d, self.min_range, self.max_range, false),
-                })
-            }
-            #[inline]
-            fn done(&mut self, i: usize, found: Option<Found>) {
-                if let Some(found) = found {
-                    let (o, d) = self.origin_dirs[i];
-                    self.out[i] = Some(self.geometry.hit(self.bvh, o, d, found));
-                }
-            }
-        }
-        bvh.traverse_many(&mut Rays {
-            geometry: self,
-            bvh,
-            origin_dirs,
-            min_range,
-            max_range: max_range.min(f64::MAX),
-            out,
-        });
     }
 
     /// True if the segment from `a` to `b` (excluding `a` itself, including `b`) touches

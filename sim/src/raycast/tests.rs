@@ -6,7 +6,7 @@ use super::*;
 use crate::SimRng;
 use glam::{DQuat, DVec3};
 use proptest::prelude::*;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 /// Relative tolerance of ranges against closed forms (f64 throughout; the errors measured
 /// are ~1e-15 .. 1e-13, the tolerance leaves room for other platforms' libm).
@@ -325,7 +325,7 @@ fn a_plane_occludes_primitives_behind_it_and_primitives_in_front_occlude_it() {
 
 /// A random scene of `n` primitives of every kind in a 20 m cube around `shift`.
 fn random_scene(rng: &mut SimRng, n: usize, shift: DVec3) -> Vec<Primitive> {
-    let mut point = |rng: &mut SimRng| {
+    let point = |rng: &mut SimRng| {
         shift
             + DVec3::new(
                 rng.range(-10.0, 10.0),
@@ -438,6 +438,8 @@ fn check_against_brute_force(seed: u64, n: usize, with_planes: bool) {
         vec![]
     };
     let g = Geometry::with_planes(prims.clone(), planes.clone()).unwrap();
+    let mut portable = Geometry::with_planes(prims.clone(), planes.clone()).unwrap();
+    portable.force_portable();
     let mut hits = 0;
     for k in 0..1000 {
         let (o, d) = random_ray(&mut rng, shift, k);
@@ -448,6 +450,11 @@ fn check_against_brute_force(seed: u64, n: usize, with_planes: bool) {
         };
         let tmax = if k % 5 == 0 { f64::INFINITY } else { tmax };
         let got = g.cast(o, d, tmin, tmax);
+        assert_eq!(
+            got,
+            portable.cast(o, d, tmin, tmax),
+            "seed {seed} ray {k}: slab tests differ"
+        );
         let want = brute_force(&prims, &planes, o, d, tmin, tmax);
         match (got, want) {
             (None, None) => {}
@@ -507,6 +514,55 @@ proptest! {
     fn bvh_equals_brute_force_nearest(seed in any::<u64>(), n in 150usize..260, planes in any::<bool>()) {
         check_against_brute_force(seed, n, planes);
     }
+}
+
+/// Clusters of small primitives kilometres apart under one 8 km ground (so the BVH's f32
+/// frame spans kilometres while the primitives are centimetres to metres): still exact.
+#[test]
+fn bvh_equals_brute_force_in_a_kilometre_scene() {
+    let mut rng = SimRng::new(11);
+    let centers: Vec<DVec3> = (0..8)
+        .map(|_| {
+            DVec3::new(
+                rng.range(-3000.0, 3000.0),
+                rng.range(-3000.0, 3000.0),
+                rng.range(0.0, 50.0),
+            )
+        })
+        .collect();
+    let mut prims: Vec<Primitive> = centers
+        .iter()
+        .flat_map(|&c| random_scene(&mut rng, 100, c))
+        .collect();
+    prims.extend(
+        triangle_wall(
+            DQuat::from_axis_angle(DVec3::Y, FRAC_PI_2),
+            DVec3::new(0.0, 0.0, -20.0),
+        )
+        .iter()
+        .map(|t| match *t {
+            // The 1 km wall scaled to an 8 km ground.
+            Primitive::Triangle { a, b, c } => {
+                let s = |p: DVec3| DVec3::new(p.x * 8.0, p.y * 8.0, p.z);
+                Primitive::Triangle {
+                    a: s(a),
+                    b: s(b),
+                    c: s(c),
+                }
+            }
+            other => other,
+        }),
+    );
+    let g = Geometry::build(prims.clone()).unwrap();
+    let mut hits = 0;
+    for k in 0..4000 {
+        let (o, d) = random_ray(&mut rng, centers[k % centers.len()], k);
+        let got = g.cast(o, d, 0.0, f64::INFINITY);
+        let want = brute_force(&prims, &[], o, d, 0.0, f64::INFINITY);
+        assert_eq!(got.map(|h| h.range), want.map(|w| w.0), "ray {k}");
+        hits += usize::from(got.is_some());
+    }
+    assert!(hits > 2000, "{hits}");
 }
 
 #[test]
