@@ -22,7 +22,8 @@ use std::mem::MaybeUninit;
 const MAX_LEAF: usize = 8;
 /// SAH bins per axis.
 const BINS: usize = 16;
-/// SAH cost of visiting a node, in units of one triangle test.
+/// SAH cost of visiting a node, in units of one triangle test (tuned on the benchmark
+/// scenes: a node visit, with its unpredictable branches, costs about three).
 const COST_TRAVERSAL: f64 = 3.0;
 /// Below this depth the builder stops using SAH and splits at the median, which bounds the
 /// binary depth by `SAH_DEPTH + 32`.
@@ -189,10 +190,12 @@ fn half_area(lo: DVec3, hi: DVec3) -> f64 {
     e.x * e.y + e.y * e.z + e.z * e.x
 }
 
-/// SAH cost of intersecting a primitive, in units of one triangle test.
+/// SAH cost of intersecting a primitive, in units of one triangle test (tuned on the
+/// benchmark scenes: disks are cheap, cylinders need a square root and a division).
 fn intersect_cost(p: &Primitive) -> f64 {
     match p {
-        Primitive::Triangle { .. } | Primitive::Disk { .. } => 1.0,
+        Primitive::Triangle { .. } => 1.0,
+        Primitive::Disk { .. } => 0.6,
         Primitive::Sphere { .. } => 1.5,
         Primitive::Cylinder { .. } => 3.0,
     }

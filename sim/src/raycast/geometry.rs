@@ -163,7 +163,7 @@ impl Geometry {
     #[inline]
     pub fn cast(&self, origin: DVec3, dir: DVec3, min_range: f64, max_range: f64) -> Option<Hit> {
         debug_assert!(
-            (dir.length_squared() - 1.0).abs() < 1e-6,
+            !dir.is_finite() || (dir.length_squared() - 1.0).abs() < 1e-6,
             "ray direction {dir} is not unit length"
         );
         if !(origin.is_finite() && dir.is_finite() && min_range <= max_range) {

@@ -245,6 +245,7 @@ impl Prepared {
     }
 
     /// Unit surface normal at `p` (a point on the surface), facing against `dir`.
+    #[inline]
     pub(crate) fn normal_at(&self, p: DVec3, dir: DVec3) -> DVec3 {
         let n = match *self {
             Prepared::Triangle { e1, e2, .. } => e1.cross(e2).normalize(),

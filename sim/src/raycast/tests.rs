@@ -1,6 +1,9 @@
 //! Tests of the ray caster: closed-form ranges, normals, occlusion, BVH against brute force,
 //! range limits, bad input and free segments.
 
+// `x % n == 0` rather than `is_multiple_of` (Rust 1.87), for the workspace MSRV of 1.85.
+#![allow(clippy::manual_is_multiple_of)]
+
 use super::primitive::{plane, Prepared};
 use super::*;
 use crate::SimRng;
@@ -8,8 +11,9 @@ use glam::{DQuat, DVec3};
 use proptest::prelude::*;
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-/// Relative tolerance of ranges against closed forms (f64 throughout; the errors measured
-/// are ~1e-15 .. 1e-13, the tolerance leaves room for other platforms' libm).
+/// Relative tolerance of ranges against closed forms (f64 throughout; the largest errors
+/// measured are 3e-14 (triangles) to 6e-12 (a cylinder seen from 1 cm, 2.8 km from the
+/// origin), i.e. about 1e-13 m absolute).
 const REL: f64 = 1e-9;
 
 fn assert_range(hit: Option<Hit>, expected: f64, what: &str) -> Hit {

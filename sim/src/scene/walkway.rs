@@ -1,5 +1,7 @@
 //! A covered walkway: a roof on pillars over a path, open sides, buildings and trees around.
 
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
+
 use glam::DVec3;
 
 use super::mesh::MeshBuilder;
@@ -21,7 +23,7 @@ pub fn walkway(rng: &mut SimRng, length: f64) -> SceneParts {
         let last = corners[corners.len() - 1];
         corners.push(last + DVec3::new(heading.cos(), heading.sin(), 0.0) * run);
         travelled += run;
-        heading += [-1.5708, 1.5708, -0.785, 0.785][(rng.next_u64() % 4) as usize];
+        heading += [-FRAC_PI_2, FRAC_PI_2, -FRAC_PI_4, FRAC_PI_4][(rng.next_u64() % 4) as usize];
     }
     let mut mesh = MeshBuilder::default();
     for pair in corners.windows(2) {
