@@ -111,6 +111,7 @@ pub struct Sim {
     next_imu_ns: u64,
     next_encoder_ns: u64,
     sequences: [u64; 3],
+    range_noise: NoiseTable,
 }
 
 impl Sim {
@@ -163,6 +164,7 @@ impl Sim {
             next_imu_ns: start,
             next_encoder_ns: start,
             sequences: [0; 3],
+            range_noise: NoiseTable::new(rng.fork(2)),
             config,
         })
     }
@@ -310,10 +312,11 @@ impl Sim {
         self.next_point = index;
     }
 
-    /// Casts the returns `first_index..` into `points`. The body pose is evaluated exactly
-    /// at both ends of each run of `POSE_RUN` returns (1.25 ms at 200 kHz) and interpolated
-    /// between them: the error is below 1e-6 m and 1e-8 rad at the flights' accelerations,
-    /// and it saves a spline evaluation per return.
+    /// Casts the returns `first_index..` into `points`. `world_from_lidar` (body pose and
+    /// rotor angle) is evaluated exactly at both ends of each run of `POSE_RUN` returns
+    /// (1.25 ms at 200 kHz) and interpolated between them: at the flights' accelerations and
+    /// the motor's 40 rad/s^2 the error stays below 1e-5 rad and 1e-6 m, far under the
+    /// encoder's 1.5 mrad step, and it saves a spline and a motor evaluation per return.
     fn cast_into(&self, first_index: u64, packet_ns: u64, points: &mut [RawLidarPoint]) {
         const POSE_RUN: usize = 250;
         let period = self.model.point_period_ns();
@@ -324,30 +327,27 @@ impl Sim {
             &self.motor,
             &self.scene.geometry,
         );
-        let seed = self.config.seed;
+        let noise = &self.range_noise;
         let time_of = |index: u64| origin_ns + (index as f64 * period) as u64;
+        let world_from_lidar_at = |t: u64| {
+            trajectory
+                .pose_at(t)
+                .compose(&model.body_from_lidar(motor.angle_at(t)))
+        };
         let cast_run = |(run, slots): (usize, &mut [RawLidarPoint])| {
             let first = first_index + (run * POSE_RUN) as u64;
             let (t_a, t_b) = (time_of(first), time_of(first + POSE_RUN as u64));
-            let (pose_a, pose_b) = (trajectory.pose_at(t_a), trajectory.pose_at(t_b));
+            let (pose_a, pose_b) = (world_from_lidar_at(t_a), world_from_lidar_at(t_b));
             let span = (t_b - t_a).max(1) as f64;
             for (k, slot) in slots.iter_mut().enumerate() {
                 let index = first + k as u64;
                 let t = time_of(index);
                 let f = (t - t_a) as f64 / span;
-                let world_from_body = Pose::new(
-                    pose_a.rotation.lerp(pose_b.rotation, f).normalize(),
-                    pose_a.translation.lerp(pose_b.translation, f),
-                );
-                let body_from_lidar = model.body_from_lidar(motor.angle_at(t));
-                let world_from_lidar = world_from_body.compose(&body_from_lidar);
+                let rotation = pose_a.rotation.lerp(pose_b.rotation, f).normalize();
+                let origin = pose_a.translation.lerp(pose_b.translation, f);
                 let direction = model.direction(index);
-                let ray = world_from_lidar.transform_vector(direction);
-                let hit = geometry.cast(world_from_lidar.translation, ray, 1e-3, model.max_range);
-                let range = hit.map(|h| {
-                    let mut noise = SimRng::new(seed ^ index.wrapping_mul(0x9E37_79B9_7F4A_7C15));
-                    h.range + model.range_sigma * noise.normal()
-                });
+                let hit = geometry.cast(origin, rotation * direction, 1e-3, model.max_range);
+                let range = hit.map(|h| h.range + model.range_sigma * noise.sample(index));
                 let p = match range {
                     Some(r) if r >= model.min_range && r <= model.max_range => direction * r,
                     _ => DVec3::ZERO,
@@ -370,6 +370,33 @@ impl Sim {
         } else {
             points.chunks_mut(POSE_RUN).enumerate().for_each(cast_run);
         }
+    }
+}
+
+/// Standard normal samples for range noise, drawn once from the seed and picked per return
+/// by a hash of its index: the same return always gets the same noise, whatever the thread.
+struct NoiseTable {
+    samples: Vec<f64>,
+    salt: u64,
+}
+
+impl NoiseTable {
+    const SIZE: usize = 1 << 16;
+
+    fn new(mut rng: SimRng) -> Self {
+        let samples = (0..Self::SIZE).map(|_| rng.normal()).collect();
+        Self {
+            samples,
+            salt: rng.next_u64(),
+        }
+    }
+
+    fn sample(&self, index: u64) -> f64 {
+        let mut h = (index ^ self.salt).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        h ^= h >> 32;
+        self.samples[(h as usize) & (Self::SIZE - 1)]
     }
 }
 

@@ -51,11 +51,11 @@ pub fn lava_tube(rng: &mut SimRng, length: f64) -> SceneParts {
     let centre = meander(rng, length, 0.7, 140.0);
     let noise = SmoothNoise::new(rng, &[3.0, 7.0, 19.0, 41.0], &[1.0, 2.0, 3.0, 5.0]);
     let floor_noise = SmoothNoise::new(rng, &[1.3, 2.9], &[0.0, 7.0]);
-    let stations = stations_along(&centre, 0.5);
+    let stations = stations_along(&centre, 0.75);
     let mut mesh = MeshBuilder::default();
     mesh.tube(
         &stations,
-        64,
+        48,
         |st, phi| {
             let base = 5.5 + 1.5 * noise.at(st.s * 0.1, 0.0);
             let floor = 2.4 + 0.12 * floor_noise.at(st.s, phi * 3.0);
@@ -83,11 +83,11 @@ pub fn cave(rng: &mut SimRng, length: f64) -> SceneParts {
             .map(|&c| (-((s - c) / 14.0).powi(2)).exp())
             .sum::<f64>()
     };
-    let stations = stations_along(&centre, 0.5);
+    let stations = stations_along(&centre, 0.75);
     let mut mesh = MeshBuilder::default();
     mesh.tube(
         &stations,
-        64,
+        48,
         |st, phi| {
             let base = 3.6 * (1.0 + 1.3 * chamber(st.s));
             rough_radius(base, 0.3, 2.0 + 0.5 * chamber(st.s), &noise, st.s, phi)
