@@ -54,6 +54,10 @@ pub struct ServiceEntry {
     /// Arguments of `aeos` for this process (default: `service <name>` with this config).
     #[serde(default)]
     pub args: Option<Vec<String>>,
+    /// When this service exits with success, the whole run stops (a finite flight); by
+    /// default any exit is a crash and the service is restarted.
+    #[serde(default)]
+    pub finishes_run: bool,
 }
 
 impl OnboardConfig {
@@ -66,6 +70,7 @@ impl OnboardConfig {
             config.services.push(ServiceEntry {
                 name: "ingest".to_string(),
                 args: None,
+                finishes_run: false,
             });
         }
         Ok(config)
@@ -84,6 +89,7 @@ impl OnboardConfig {
                     config.services.push(ServiceEntry {
                         name: "ingest".to_string(),
                         args: None,
+                        finishes_run: false,
                     });
                     Ok((config, None))
                 }

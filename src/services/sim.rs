@@ -20,6 +20,8 @@ pub struct SimServiceConfig {
     pub speed: f64,
     /// Rotor speed until the first `control/motor` command arrives, rad/s (default 8).
     pub initial_rotor_speed: f64,
+    /// Seconds to fly (default: the whole flight).
+    pub duration_s: Option<f64>,
 }
 
 impl Default for SimServiceConfig {
@@ -30,6 +32,7 @@ impl Default for SimServiceConfig {
             seed: 1,
             speed: 1.0,
             initial_rotor_speed: 8.0,
+            duration_s: None,
         }
     }
 }
@@ -67,6 +70,7 @@ pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
     };
     let commands = bus.subscriber::<MotorCommand>()?;
     let mut status = StatusReporter::new(bus, "sim", Duration::from_secs(1))?;
+    wait_for_ingest(bus, &out.packets);
     let mut command = None;
     let t0 = sim.time_ns();
     let wall0 = monotonic_ns() + 100_000_000;
@@ -76,7 +80,10 @@ pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
         sim.scene().name,
         sim.model().kind.name()
     );
-    while !bus.termination_requested() {
+    let end_ns = config
+        .duration_s
+        .map_or(u64::MAX, |s| t0.saturating_add((s.max(0.0) * 1e9) as u64));
+    while !bus.termination_requested() && sim.time_ns() < end_ns {
         commands.drain(|c| command = Some(c.angular_velocity))?;
         if !sim.step(command, &mut frame)? {
             tracing::info!("sim: the flight is over");
@@ -169,4 +176,22 @@ impl Outputs {
             + self.encoder.stats().dropped
             + self.truth.stats().dropped
     }
+}
+
+/// Waits (up to 10 s) for a subscriber of `sensor/lidar` and gives it a moment to connect,
+/// so that the flight's first scans are not published into the void.
+fn wait_for_ingest(bus: &Bus, packets: &Publisher<LidarPacket>) {
+    let deadline = monotonic_ns() + 10_000_000_000;
+    while packets.subscriber_count() == 0
+        && monotonic_ns() < deadline
+        && !bus.termination_requested()
+    {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    if packets.subscriber_count() == 0 {
+        tracing::warn!("sim: nobody subscribes to sensor/lidar; flying anyway");
+        return;
+    }
+    packets.wake_subscribers();
+    std::thread::sleep(Duration::from_millis(300));
 }

@@ -19,6 +19,7 @@ pub struct SupervisedChild {
     crashes_in_a_row: u32,
     restart_at: Option<Instant>,
     pub last_exit: Option<String>,
+    finishes_run: bool,
     backoff_initial: Duration,
     backoff_max: Duration,
     stable_after: Duration,
@@ -51,6 +52,7 @@ impl SupervisedChild {
             crashes_in_a_row: 0,
             restart_at: None,
             last_exit: None,
+            finishes_run: entry.finishes_run,
             backoff_initial: Duration::from_millis(supervisor.restart_backoff_initial_ms),
             backoff_max: Duration::from_millis(supervisor.restart_backoff_max_ms),
             stable_after: Duration::from_secs_f64(supervisor.stable_after_s.max(0.0)),
@@ -98,11 +100,18 @@ impl SupervisedChild {
         }
     }
 
-    /// Notices an exit and restarts when the backoff has passed.
-    pub fn poll(&mut self) {
+    /// Notices an exit and restarts when the backoff has passed. Returns true when this
+    /// service finished its work (exit code 0 and `finishes_run`): the run is over.
+    pub fn poll(&mut self) -> bool {
         if let Some(child) = &mut self.process {
             match child.try_wait() {
-                Ok(None) => return,
+                Ok(None) => return false,
+                Ok(Some(status)) if status.success() && self.finishes_run => {
+                    tracing::info!("{}: finished; ending the run", self.name);
+                    self.last_exit = Some(describe_exit(status));
+                    self.process = None;
+                    return true;
+                }
                 Ok(Some(status)) => {
                     let how = describe_exit(status);
                     tracing::warn!(
@@ -116,7 +125,7 @@ impl SupervisedChild {
                 }
                 Err(e) => {
                     tracing::warn!("{}: cannot query the process: {e}", self.name);
-                    return;
+                    return false;
                 }
             }
         }
@@ -126,6 +135,7 @@ impl SupervisedChild {
                 self.start();
             }
         }
+        false
     }
 
     fn schedule_restart(&mut self) {

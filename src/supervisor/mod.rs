@@ -50,8 +50,12 @@ pub fn run(
             if wake == Wake::Stop {
                 break;
             }
+            let mut finished = false;
             for child in &mut children {
-                child.poll();
+                finished |= child.poll();
+            }
+            if finished {
+                break;
             }
             if last_print.elapsed() >= period {
                 last_print = Instant::now();
