@@ -260,3 +260,39 @@ fn a_flight_through_a_real_room_scan_sees_its_walls() {
     eprintln!("room_scan1: {returns} returns of {total}");
     assert!(returns as f64 > 0.8 * total as f64, "{returns} of {total}");
 }
+
+#[test]
+fn a_real_uav_flight_is_flown_as_a_motion_profile_through_a_generated_cave() {
+    let log = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../shared/data/trajectories/ctu_bull_rock_cave_0_front.txt");
+    if !log.exists() {
+        eprintln!("SKIPPED: {} is absent", log.display());
+        return;
+    }
+    let logged =
+        Trajectory::from_tum(&aeos_sim::motion::read_tum(&log).expect("read")).expect("trajectory");
+    let scene = Scene::generate(SceneKind::Cave, 1).expect("scene");
+    let flight =
+        aeos_sim::motion::follow_speed_profile(&logged, &scene.path, START, 0.5).expect("profile");
+    // Over the first minute the flight covers the logged distance (within the sampling).
+    let minute = 60_000_000_000;
+    let distance = |t: &Trajectory, from: u64| {
+        (0..600u64)
+            .map(|k| {
+                (t.pose_at(from + (k + 1) * minute / 600).translation
+                    - t.pose_at(from + k * minute / 600).translation)
+                    .length()
+            })
+            .sum::<f64>()
+    };
+    let (flown, logged_m) = (
+        distance(&flight, START),
+        distance(&logged, logged.start_ns()),
+    );
+    eprintln!("first minute: flown {flown:.2} m, logged {logged_m:.2} m");
+    assert!(
+        (flown - logged_m).abs() < 0.03 * logged_m + 0.5,
+        "flown {flown} vs logged {logged_m}"
+    );
+    Sim::new(Arc::new(scene), flight, SimConfig::default()).expect("the profile stays in the cave");
+}

@@ -5,7 +5,7 @@ use std::sync::Arc;
 use aeos_replay::{FlightWriter, MessageBuf, WriterOptions};
 use aeos_sim::import::{read_map, voxel_downsample, write_ply};
 use aeos_sim::lidar::SensorKind;
-use aeos_sim::motion::{read_tum, Trajectory};
+use aeos_sim::motion::{follow_speed_profile, read_tum, Trajectory};
 use aeos_sim::open_loop::OpenLoopPolicy;
 use aeos_sim::scene::{Scene, SceneKind};
 use aeos_sim::{Sim, SimConfig, SimRng};
@@ -79,6 +79,10 @@ pub struct FlightArgs {
     /// A TUM trajectory (t x y z qx qy qz qw) for --map.
     #[arg(long)]
     pub trajectory: Option<PathBuf>,
+    /// A logged flight (TUM) whose speed over time is flown along the scene's path, e.g. a
+    /// real UAV's in ../shared/data/trajectories/ctu_*.txt.
+    #[arg(long, conflicts_with = "map")]
+    pub motion: Option<PathBuf>,
     /// mid360-tilted or narrow70.
     #[arg(long, default_value = "mid360-tilted")]
     pub sensor: String,
@@ -103,8 +107,18 @@ impl FlightArgs {
             (name, None, _) => {
                 let name = name.as_deref().unwrap_or("road-tunnel");
                 let scene = Scene::by_name(name, self.seed)?;
-                let trajectory = Trajectory::along_path(&scene.path, scene.speed, 1.0, START_NS)
-                    .with_context(|| format!("cannot plan a flight through {name}"))?;
+                let trajectory = match &self.motion {
+                    None => Trajectory::along_path(&scene.path, scene.speed, 1.0, START_NS)
+                        .with_context(|| format!("cannot plan a flight through {name}"))?,
+                    Some(log) => {
+                        let logged = Trajectory::from_tum(&read_tum(log)?).with_context(|| {
+                            format!("cannot read the motion of {}", log.display())
+                        })?;
+                        follow_speed_profile(&logged, &scene.path, START_NS, 0.5).with_context(
+                            || format!("cannot fly {name} with the motion of {}", log.display()),
+                        )?
+                    }
+                };
                 Ok((Arc::new(scene), trajectory))
             }
             (_, Some(_), None) => anyhow::bail!("--map needs --trajectory"),

@@ -50,6 +50,7 @@ pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
         scene: Some(config.scene.clone()),
         map: None,
         trajectory: None,
+        motion: None,
         sensor: config.sensor.clone(),
         seed: config.seed,
     };

@@ -12,6 +12,7 @@
 mod encoder;
 mod imu;
 mod motor;
+mod profile;
 mod spline;
 mod trajectory;
 mod tum;
@@ -19,6 +20,7 @@ mod tum;
 pub use encoder::{EncoderSynth, DEFAULT_TICKS_PER_REV};
 pub use imu::{ImuNoise, ImuSynth};
 pub use motor::{Motor, MotorLimits, COMMAND_QUEUE, SEGMENT_HISTORY};
+pub use profile::follow_speed_profile;
 pub use trajectory::{MotionState, Trajectory, TrajectoryError, Waypoint, GRAVITY};
 pub use tum::{read_tum, write_tum, TumError, TumSample};
 
