@@ -6,6 +6,7 @@
 //! - [`transport`]: one publish -> receive hop of a full `LidarScan` between two processes,
 //!   zero-copy through `aeos-bus` (iceoryx2) against a copy through a Unix domain socket.
 
+pub mod ape;
 pub mod sim_scan;
 pub mod transport;
 

@@ -1,5 +1,6 @@
 //! The subcommands of `aeos`; each file is one command's thin shell over a library.
 
+mod ape;
 mod bench;
 mod log;
 mod record;
@@ -31,6 +32,8 @@ pub enum Command {
     /// Benchmarks that print latency percentiles.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// Absolute pose error of an estimated trajectory against a reference, as evo_ape computes it.
+    Ape(ape::ApeArgs),
 }
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
@@ -42,6 +45,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Log(command) => log::run(command),
         Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),
+        Command::Ape(args) => ape::run(args),
     }
 }
 

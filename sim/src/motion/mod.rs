@@ -22,7 +22,7 @@ pub use imu::{ImuNoise, ImuSynth};
 pub use motor::{Motor, MotorLimits, COMMAND_QUEUE, SEGMENT_HISTORY};
 pub use profile::follow_speed_profile;
 pub use trajectory::{MotionState, Trajectory, TrajectoryError, Waypoint, GRAVITY};
-pub use tum::{read_tum, write_tum, TumError, TumSample};
+pub use tum::{read_tum, read_tum_lines, write_tum, TumError, TumSample};
 
 #[cfg(test)]
 mod tests;

@@ -57,6 +57,28 @@ const FIELDS: [&str; 8] = ["t", "x", "y", "z", "qx", "qy", "qz", "qw"];
 /// of non-zero length (normalised here) and a time after the previous line's. A file with
 /// no data line gives an empty vector.
 pub fn read_tum(path: &Path) -> Result<Vec<TumSample>, TumError> {
+    let lines = read_tum_lines(path)?;
+    let mut out: Vec<TumSample> = Vec::with_capacity(lines.len());
+    for (line, sample) in lines {
+        if let Some(prev) = out.last() {
+            if sample.time_s <= prev.time_s {
+                return Err(TumError::NonIncreasingTime {
+                    path: path.to_owned(),
+                    line,
+                    time_s: sample.time_s,
+                    previous_s: prev.time_s,
+                });
+            }
+        }
+        out.push(sample);
+    }
+    Ok(out)
+}
+
+/// Every pose line of a TUM file with its 1-based line number, checked line by line (8
+/// finite numbers, a quaternion that can be normalised) but not for time order: for tools
+/// that must read files as others do (evo keeps repeated stamps).
+pub fn read_tum_lines(path: &Path) -> Result<Vec<(usize, TumSample)>, TumError> {
     let text = fs::read_to_string(path).map_err(|source| TumError::Io {
         path: path.to_owned(),
         source,
@@ -66,7 +88,7 @@ pub fn read_tum(path: &Path) -> Result<Vec<TumSample>, TumError> {
         line,
         message,
     };
-    let mut out: Vec<TumSample> = Vec::new();
+    let mut out: Vec<(usize, TumSample)> = Vec::new();
     for (i, raw) in text.lines().enumerate() {
         let line = i + 1;
         let content = raw.trim();
@@ -110,21 +132,14 @@ pub fn read_tum(path: &Path) -> Result<Vec<TumSample>, TumError> {
                 format!("quaternion has length {norm}, cannot normalise"),
             ));
         }
-        if let Some(prev) = out.last() {
-            if v[0] <= prev.time_s {
-                return Err(TumError::NonIncreasingTime {
-                    path: path.to_owned(),
-                    line,
-                    time_s: v[0],
-                    previous_s: prev.time_s,
-                });
-            }
-        }
-        out.push(TumSample {
-            time_s: v[0],
-            position: DVec3::new(v[1], v[2], v[3]),
-            orientation: q / norm,
-        });
+        out.push((
+            line,
+            TumSample {
+                time_s: v[0],
+                position: DVec3::new(v[1], v[2], v[3]),
+                orientation: q / norm,
+            },
+        ));
     }
     Ok(out)
 }
