@@ -36,44 +36,7 @@ impl MeshBuilder {
 
     /// The six faces of an axis-aligned box (seen from inside and outside alike).
     pub fn axis_box(&mut self, min: DVec3, max: DVec3) {
-        let p = |x: f64, y: f64, z: f64| DVec3::new(x, y, z);
-        let (a, b) = (min, max);
-        self.quad(
-            p(a.x, a.y, a.z),
-            p(b.x, a.y, a.z),
-            p(b.x, b.y, a.z),
-            p(a.x, b.y, a.z),
-        );
-        self.quad(
-            p(a.x, a.y, b.z),
-            p(b.x, a.y, b.z),
-            p(b.x, b.y, b.z),
-            p(a.x, b.y, b.z),
-        );
-        self.quad(
-            p(a.x, a.y, a.z),
-            p(b.x, a.y, a.z),
-            p(b.x, a.y, b.z),
-            p(a.x, a.y, b.z),
-        );
-        self.quad(
-            p(a.x, b.y, a.z),
-            p(b.x, b.y, a.z),
-            p(b.x, b.y, b.z),
-            p(a.x, b.y, b.z),
-        );
-        self.quad(
-            p(a.x, a.y, a.z),
-            p(a.x, b.y, a.z),
-            p(a.x, b.y, b.z),
-            p(a.x, a.y, b.z),
-        );
-        self.quad(
-            p(b.x, a.y, a.z),
-            p(b.x, b.y, a.z),
-            p(b.x, b.y, b.z),
-            p(b.x, a.y, b.z),
-        );
+        self.oriented_box((min + max) / 2.0, DVec3::X, DVec3::Y, (max - min) / 2.0);
     }
 
     /// A box given by its centre, its two horizontal unit axes and its half sizes.

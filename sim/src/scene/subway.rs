@@ -3,15 +3,10 @@
 use glam::DVec3;
 
 use super::mesh::{stations_along, MeshBuilder};
-use super::tunnels::end_walls;
+use super::tunnels::{end_walls, rectangle};
 use super::SceneParts;
 use crate::raycast::Primitive;
 use crate::SimRng;
-
-fn rectangle(w: f64, h: f64, phi: f64) -> f64 {
-    let (c, s) = (phi.cos().abs(), phi.sin().abs());
-    (w / c.max(1e-9)).min(h / s.max(1e-9))
-}
 
 pub fn subway(rng: &mut SimRng, length: f64) -> SceneParts {
     let tunnel = (length - 120.0).max(40.0) / 2.0;

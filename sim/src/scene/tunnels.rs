@@ -37,7 +37,7 @@ fn horseshoe(radius: f64, floor: f64, phi: f64) -> f64 {
 }
 
 /// Rectangular section of half width `w` and half height `h` around the flight line.
-fn rectangle(w: f64, h: f64, phi: f64) -> f64 {
+pub(super) fn rectangle(w: f64, h: f64, phi: f64) -> f64 {
     let (c, s) = (phi.cos().abs(), phi.sin().abs());
     (w / c.max(1e-9)).min(h / s.max(1e-9))
 }
