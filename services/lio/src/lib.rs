@@ -1,0 +1,6 @@
+//! LiDAR-inertial odometry for a LiDAR on a turning rotor (FAST-LIO2's structure, written
+//! from the published method): deskew through the time-varying body <- rotor <- LiDAR
+//! chain, an iterated error-state Kalman filter on the manifold, and an incremental voxel
+//! map.
+
+pub mod propagation;
