@@ -4,3 +4,4 @@
 //! map.
 
 pub mod propagation;
+pub mod voxel_map;
