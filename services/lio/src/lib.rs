@@ -3,5 +3,6 @@
 //! chain, an iterated error-state Kalman filter on the manifold, and an incremental voxel
 //! map.
 
+pub mod deskew;
 pub mod propagation;
 pub mod voxel_map;

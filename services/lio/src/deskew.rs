@@ -1,0 +1,628 @@
+//! Moving each point of a scan to the body frame at the scan's end.
+//!
+//! A return `j` is measured in the LiDAR frame at its own time `t_j` and rotor angle
+//! `theta_j`. Both the body and the rotor move during a scan, so the points of one scan are
+//! in as many different frames as there are points. [`deskew`] brings them all into the
+//! body frame at one reference time (normally the scan end):
+//!
+//! ```text
+//! p_B(ref) = T_WB(ref)^-1 * T_WB(t_j) * T_BL(theta_j) * p_L,j
+//! T_BL(theta) = body_from_motor_base * Rz(theta) * rotor_from_lidar
+//! ```
+//!
+//! `T_WB(t)` comes from [`BodyMotion`], a short buffer of `world_from_body` poses (from the
+//! filter's IMU propagation) interpolated between its samples. Transforms are [`Iso3`]: a
+//! glam `DQuat` + `DVec3` pair, the same representation as the simulator's `Pose`.
+
+use aeos_types::LidarScan;
+use glam::{DQuat, DVec3};
+
+/// A rigid transform named by what it maps (`body_from_lidar.transform_point(p_lidar)`):
+/// a glam unit quaternion and a translation, `p -> rotation * p + translation`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Iso3 {
+    pub rotation: DQuat,
+    pub translation: DVec3,
+}
+
+impl Iso3 {
+    pub const IDENTITY: Iso3 = Iso3 {
+        rotation: DQuat::IDENTITY,
+        translation: DVec3::ZERO,
+    };
+
+    pub const fn new(rotation: DQuat, translation: DVec3) -> Self {
+        Self {
+            rotation,
+            translation,
+        }
+    }
+
+    #[inline]
+    pub fn transform_point(&self, p: DVec3) -> DVec3 {
+        self.rotation * p + self.translation
+    }
+
+    #[inline]
+    pub fn transform_vector(&self, v: DVec3) -> DVec3 {
+        self.rotation * v
+    }
+
+    /// `self * other`: first `other`, then `self` (`a_from_c = a_from_b.compose(&b_from_c)`).
+    #[inline]
+    pub fn compose(&self, other: &Iso3) -> Iso3 {
+        Iso3 {
+            rotation: self.rotation * other.rotation,
+            translation: self.rotation * other.translation + self.translation,
+        }
+    }
+
+    #[inline]
+    pub fn inverse(&self) -> Iso3 {
+        let rotation = self.rotation.inverse();
+        Iso3 {
+            rotation,
+            translation: -(rotation * self.translation),
+        }
+    }
+
+    pub fn is_finite(&self) -> bool {
+        self.rotation.is_finite() && self.translation.is_finite()
+    }
+}
+
+/// The extrinsics of the sensor chain body <- motor base <- rotor(theta) <- LiDAR (the same
+/// numbers as the simulator's `LidarModel`; a config later).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Extrinsics {
+    /// Where the motor base sits on the body.
+    pub body_from_motor_base: Iso3,
+    /// How the LiDAR sits on the rotor (the rotor turns about the motor base's z axis).
+    pub rotor_from_lidar: Iso3,
+}
+
+impl Extrinsics {
+    /// `body_from_lidar` at rotor angle `rotor_angle` (rad):
+    /// `body_from_motor_base * Rz(rotor_angle) * rotor_from_lidar`.
+    pub fn body_from_lidar(&self, rotor_angle: f64) -> Iso3 {
+        let rotor = Iso3::new(DQuat::from_rotation_z(rotor_angle), DVec3::ZERO);
+        self.body_from_motor_base
+            .compose(&rotor)
+            .compose(&self.rotor_from_lidar)
+    }
+
+    /// The Livox Mid-360 mounting of `aeos_sim::lidar::LidarModel::mid360_tilted`: the motor
+    /// base 8 cm below the body origin, the sensor 6 cm up the rotor axis, tilted 30 deg
+    /// about x.
+    pub fn mid360_tilted() -> Self {
+        Self {
+            body_from_motor_base: Iso3::new(DQuat::IDENTITY, DVec3::new(0.0, 0.0, -0.08)),
+            rotor_from_lidar: Iso3::new(
+                DQuat::from_rotation_x(30f64.to_radians()),
+                DVec3::new(0.0, 0.0, 0.06),
+            ),
+        }
+    }
+}
+
+/// How many poses a [`BodyMotion`] holds (a 0.1 s scan at a 200 Hz propagation needs 21).
+pub const BODY_MOTION_CAPACITY: usize = 64;
+
+/// Why [`BodyMotion::push`] refused a sample.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum BodyMotionError {
+    #[error("body motion is full ({BODY_MOTION_CAPACITY} samples)")]
+    Full,
+    #[error("sample time {time_ns} ns is not after the previous sample's {previous_ns} ns")]
+    NotIncreasing { time_ns: u64, previous_ns: u64 },
+    #[error("sample at {time_ns} ns has a non-finite pose")]
+    NonFinite { time_ns: u64 },
+    #[error("sample at {time_ns} ns has a rotation quaternion of length {length}, not 1")]
+    NotUnit { time_ns: u64, length: f64 },
+}
+
+/// The body's motion over a scan, as the filter's IMU propagation gives it: `world_from_body`
+/// poses at strictly increasing sample times, interpolated in between (translation linearly,
+/// rotation by slerp, i.e. constant velocity and constant angular velocity per interval).
+///
+/// Outside its samples the motion is extrapolated from the nearest two samples (the first
+/// or the last interval continued at its velocities); with a single sample the pose is held.
+/// A fixed-capacity buffer: no allocation.
+#[derive(Debug, Clone)]
+pub struct BodyMotion {
+    times: [u64; BODY_MOTION_CAPACITY],
+    poses: [Iso3; BODY_MOTION_CAPACITY],
+    len: usize,
+}
+
+impl Default for BodyMotion {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl BodyMotion {
+    pub fn new() -> Self {
+        Self {
+            times: [0; BODY_MOTION_CAPACITY],
+            poses: [Iso3::IDENTITY; BODY_MOTION_CAPACITY],
+            len: 0,
+        }
+    }
+
+    /// Appends `world_from_body` at `time_ns`. Times must strictly increase; the pose must be
+    /// finite with a unit quaternion (within 1e-6).
+    pub fn push(&mut self, time_ns: u64, world_from_body: Iso3) -> Result<(), BodyMotionError> {
+        if self.len == BODY_MOTION_CAPACITY {
+            return Err(BodyMotionError::Full);
+        }
+        if let Some(&previous_ns) = self.times[..self.len].last() {
+            if time_ns <= previous_ns {
+                return Err(BodyMotionError::NotIncreasing {
+                    time_ns,
+                    previous_ns,
+                });
+            }
+        }
+        if !world_from_body.is_finite() {
+            return Err(BodyMotionError::NonFinite { time_ns });
+        }
+        let length = world_from_body.rotation.length();
+        if (length - 1.0).abs() > 1e-6 {
+            return Err(BodyMotionError::NotUnit { time_ns, length });
+        }
+        self.times[self.len] = time_ns;
+        self.poses[self.len] = world_from_body;
+        self.len += 1;
+        Ok(())
+    }
+
+    pub fn clear(&mut self) {
+        self.len = 0;
+    }
+
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+
+    /// The samples as `(time_ns, world_from_body)`.
+    pub fn samples(&self) -> impl Iterator<Item = (u64, Iso3)> + '_ {
+        self.times[..self.len]
+            .iter()
+            .copied()
+            .zip(self.poses[..self.len].iter().copied())
+    }
+
+    /// `world_from_body` at `time_ns`: a sample exactly at a sample time, interpolated
+    /// between samples, extrapolated from the nearest two outside them (held with one
+    /// sample). `None` when there are no samples.
+    pub fn pose_at(&self, time_ns: u64) -> Option<Iso3> {
+        let mut cache = SegmentCache::default();
+        self.pose_at_cached(time_ns, &mut cache)
+            .map(|(pose, _)| pose)
+    }
+
+    /// Whether `time_ns` lies outside `[first sample, last sample]` (or there are none).
+    pub fn is_outside(&self, time_ns: u64) -> bool {
+        self.len == 0 || time_ns < self.times[0] || time_ns > self.times[self.len - 1]
+    }
+
+    /// [`BodyMotion::pose_at`] with the interval's precomputation cached across calls (points
+    /// of a scan come in time order), and whether the pose was extrapolated.
+    fn pose_at_cached(&self, time_ns: u64, cache: &mut SegmentCache) -> Option<(Iso3, bool)> {
+        let times = &self.times[..self.len];
+        let n = times.len();
+        if n == 0 {
+            return None;
+        }
+        let extrapolated = time_ns < times[0] || time_ns > times[n - 1];
+        if n == 1 {
+            return Some((self.poses[0], extrapolated));
+        }
+        // Number of samples at or before time_ns.
+        let after = times.partition_point(|&t| t <= time_ns);
+        if after > 0 && times[after - 1] == time_ns {
+            return Some((self.poses[after - 1], false));
+        }
+        // The interval [i, i + 1] containing time_ns, or the nearest one outside.
+        let i = after.saturating_sub(1).min(n - 2);
+        if cache.index != Some(i) {
+            *cache = SegmentCache::new(
+                i,
+                times[i],
+                times[i + 1],
+                &self.poses[i],
+                &self.poses[i + 1],
+            );
+        }
+        Some((cache.pose(time_ns), extrapolated))
+    }
+}
+
+/// One interval's interpolation, precomputed.
+#[derive(Debug, Clone, Copy, Default)]
+struct SegmentCache {
+    index: Option<usize>,
+    t0: u64,
+    inv_dt: f64,
+    q0: DQuat,
+    /// Rotation over the interval in the body frame at its start, as a rotation vector.
+    omega: DVec3,
+    p0: DVec3,
+    dp: DVec3,
+}
+
+impl SegmentCache {
+    fn new(index: usize, t0: u64, t1: u64, a: &Iso3, b: &Iso3) -> Self {
+        let mut delta = a.rotation.inverse() * b.rotation;
+        if delta.w < 0.0 {
+            delta = -delta; // the short way
+        }
+        Self {
+            index: Some(index),
+            t0,
+            inv_dt: 1.0 / (t1 - t0) as f64,
+            q0: a.rotation,
+            omega: log_unit(delta),
+            p0: a.translation,
+            dp: b.translation - a.translation,
+        }
+    }
+
+    #[inline]
+    fn pose(&self, time_ns: u64) -> Iso3 {
+        let s = (time_ns as i128 - self.t0 as i128) as f64 * self.inv_dt;
+        Iso3::new(
+            self.q0 * DQuat::from_scaled_axis(self.omega * s),
+            self.p0 + self.dp * s,
+        )
+    }
+}
+
+/// The rotation vector of a unit quaternion with `w >= 0` (accurate at small angles).
+fn log_unit(q: DQuat) -> DVec3 {
+    let v = DVec3::new(q.x, q.y, q.z);
+    let n = v.length();
+    if n == 0.0 {
+        return DVec3::ZERO;
+    }
+    v * (2.0 * n.atan2(q.w) / n)
+}
+
+/// What [`deskew`] did.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DeskewStats {
+    /// Points written to `out`.
+    pub written: usize,
+    /// Points skipped because a coordinate, the rotor angle or the result was NaN/infinite.
+    pub skipped_nonfinite: usize,
+    /// Written points whose time fell outside the motion's samples (pose extrapolated).
+    pub extrapolated: usize,
+    /// The reference pose itself was extrapolated (reference time outside the samples).
+    pub reference_extrapolated: bool,
+}
+
+/// Writes each valid point of `scan` (LiDAR frame) into `out` as a point in the BODY frame
+/// at time `reference_ns` (normally `scan.end_time_ns`):
+/// `p_B(ref) = T_WB(ref)^-1 * T_WB(t_j) * T_BL(theta_j) * p_L,j`, with
+/// `t_j = scan.start_time_ns + offset_ns` and `theta_j` the point's `rotor_angle`.
+///
+/// - `out` is cleared and refilled in scan order (skipped points leave no gap); its capacity
+///   is reused, so nothing is allocated once it has held a full scan.
+/// - Points whose time falls outside `motion`'s samples are **extrapolated** from the
+///   nearest two samples (constant velocity and angular velocity of the first or last
+///   interval; the pose is held with a single sample), written, and counted in
+///   [`DeskewStats::extrapolated`] — never dropped. The same holds for `reference_ns`
+///   ([`DeskewStats::reference_extrapolated`]).
+/// - An empty `motion` is taken as a body at rest: the points go through the extrinsics only,
+///   and every point and the reference count as extrapolated.
+/// - Points with a NaN/infinite coordinate or rotor angle are skipped and counted in
+///   [`DeskewStats::skipped_nonfinite`].
+///
+/// Returns the counts; `stats.written == out.len()`.
+pub fn deskew(
+    scan: &LidarScan,
+    motion: &BodyMotion,
+    extrinsics: &Extrinsics,
+    reference_ns: u64,
+    out: &mut Vec<DVec3>,
+) -> DeskewStats {
+    let points = scan.points();
+    out.clear();
+    out.reserve(points.len());
+    let mut stats = DeskewStats::default();
+
+    let mut cache = SegmentCache::default();
+    let reference = motion.pose_at_cached(reference_ns, &mut cache);
+    stats.reference_extrapolated = reference.map_or(true, |(_, e)| e);
+    // T_WB(ref)^-1 as a rotation and the body origin at ref, so that large world
+    // coordinates cancel before they are rotated.
+    let reference = reference.map(|(p, _)| (p.rotation.inverse(), p.translation));
+
+    let body_from_motor_base = extrinsics.body_from_motor_base;
+    let rotor_from_lidar = extrinsics.rotor_from_lidar;
+    for point in points {
+        let p_lidar = DVec3::new(point.x as f64, point.y as f64, point.z as f64);
+        let theta = point.rotor_angle as f64;
+        if !p_lidar.is_finite() || !theta.is_finite() {
+            stats.skipped_nonfinite += 1;
+            continue;
+        }
+        // body <- motor base <- rotor(theta) <- LiDAR, the rotor turn about z by hand.
+        let p_rotor = rotor_from_lidar.transform_point(p_lidar);
+        let (sin, cos) = theta.sin_cos();
+        let p_motor_base = DVec3::new(
+            cos * p_rotor.x - sin * p_rotor.y,
+            sin * p_rotor.x + cos * p_rotor.y,
+            p_rotor.z,
+        );
+        let p_body_t = body_from_motor_base.transform_point(p_motor_base);
+
+        let t_j = scan.start_time_ns.saturating_add(point.offset_ns as u64);
+        let (p_body_ref, extrapolated) = match (reference, motion.pose_at_cached(t_j, &mut cache)) {
+            (Some((ref_from_world_rotation, world_origin_ref)), Some((world_from_body_t, e))) => {
+                // T_WB(ref)^-1 * T_WB(t) * p = R_ref^-1 (R_t p + r_t - r_ref).
+                let offset = world_from_body_t.rotation * p_body_t
+                    + (world_from_body_t.translation - world_origin_ref);
+                (ref_from_world_rotation * offset, e)
+            }
+            _ => (p_body_t, true),
+        };
+        if !p_body_ref.is_finite() {
+            stats.skipped_nonfinite += 1;
+            continue;
+        }
+        stats.extrapolated += extrapolated as usize;
+        out.push(p_body_ref);
+    }
+    stats.written = out.len();
+    stats
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aeos_types::ScanPoint;
+    use std::f64::consts::{PI, TAU};
+
+    fn empty_scan() -> Box<LidarScan> {
+        bytemuck::zeroed_box()
+    }
+
+    fn push_point(scan: &mut LidarScan, p: DVec3, offset_ns: u32, rotor_angle: f64) {
+        let i = scan.len as usize;
+        scan.points[i] = ScanPoint {
+            x: p.x as f32,
+            y: p.y as f32,
+            z: p.z as f32,
+            intensity: 0.0,
+            offset_ns,
+            rotor_angle: rotor_angle.rem_euclid(TAU) as f32,
+        };
+        scan.len += 1;
+    }
+
+    fn stored(scan: &LidarScan, i: usize) -> DVec3 {
+        let p = scan.points[i];
+        DVec3::new(p.x as f64, p.y as f64, p.z as f64)
+    }
+
+    fn some_pose(k: f64) -> Iso3 {
+        Iso3::new(
+            DQuat::from_euler(glam::EulerRot::ZYX, 0.3 + 0.2 * k, 0.05 * k, -0.04),
+            DVec3::new(10.0 + 3.0 * k, -4.0 + 0.5 * k, 2.0 - 0.1 * k),
+        )
+    }
+
+    #[test]
+    fn static_body_and_rotor_give_the_extrinsics_alone() {
+        let extrinsics = Extrinsics::mid360_tilted();
+        let mut motion = BodyMotion::new();
+        motion.push(1_000_000_000, some_pose(0.0)).unwrap();
+        motion.push(1_100_000_000, some_pose(0.0)).unwrap();
+        let mut scan = empty_scan();
+        scan.start_time_ns = 1_000_000_000;
+        scan.end_time_ns = 1_100_000_000;
+        let theta = 1.234_f32 as f64;
+        for i in 0..1000u32 {
+            let a = i as f64 * 0.37;
+            let p = DVec3::new(5.0 * a.cos(), 5.0 * a.sin(), 0.3 * (a * 3.0).sin());
+            push_point(&mut scan, p, i * 100_000, theta);
+        }
+        let mut out = Vec::new();
+        let stats = deskew(&scan, &motion, &extrinsics, scan.end_time_ns, &mut out);
+        assert_eq!(
+            stats,
+            DeskewStats {
+                written: 1000,
+                skipped_nonfinite: 0,
+                extrapolated: 0,
+                reference_extrapolated: false
+            }
+        );
+        let body_from_lidar = extrinsics.body_from_lidar(theta);
+        for (i, p) in out.iter().enumerate() {
+            let expected = body_from_lidar.transform_point(stored(&scan, i));
+            assert!((*p - expected).length() < 1e-12, "{i}: {p} vs {expected}");
+        }
+    }
+
+    #[test]
+    fn a_pure_rotor_turn_is_undone() {
+        // A still body facing the wall x = 3 m (body frame); the rotor turns 1.5 turns during
+        // the scan, so the LiDAR sees the wall only at some angles, each time from another
+        // sensor orientation.
+        let extrinsics = Extrinsics::mid360_tilted();
+        let mut motion = BodyMotion::new();
+        let pose = some_pose(1.0);
+        motion.push(0, pose).unwrap();
+        motion.push(100_000_000, pose).unwrap();
+        let mut scan = empty_scan();
+        scan.end_time_ns = 100_000_000;
+        let wall_x = 3.0;
+        let (mut hits, mut spread) = (0, f64::NEG_INFINITY);
+        for i in 0..4000u32 {
+            let offset_ns = i * 25_000;
+            let theta = 1.5 * TAU * offset_ns as f64 * 1e-8;
+            let az = i as f64 * 2.399;
+            let el = 0.8 * ((i as f64) * 0.7).sin();
+            let d_lidar = DVec3::new(el.cos() * az.cos(), el.cos() * az.sin(), el.sin());
+            let body_from_lidar = extrinsics.body_from_lidar(theta);
+            let origin = body_from_lidar.translation;
+            let d_body = body_from_lidar.transform_vector(d_lidar);
+            if d_body.x < 0.2 {
+                continue;
+            }
+            let range = (wall_x - origin.x) / d_body.x;
+            let p_body = origin + d_body * range;
+            let p_lidar = body_from_lidar.inverse().transform_point(p_body);
+            push_point(&mut scan, p_lidar, offset_ns, theta);
+            // Ignoring the rotor turn (one angle for all) would put the point elsewhere.
+            let wrong = extrinsics.body_from_lidar(0.0).transform_point(p_lidar);
+            spread = spread.max((wrong.x - wall_x).abs());
+            hits += 1;
+        }
+        assert!(hits > 500, "{hits}");
+        assert!(spread > 1.0, "the test must exercise the rotor: {spread}");
+        let mut out = Vec::new();
+        let stats = deskew(&scan, &motion, &extrinsics, scan.end_time_ns, &mut out);
+        assert_eq!(stats.written, hits);
+        let worst = out.iter().map(|p| (p.x - wall_x).abs()).fold(0.0, f64::max);
+        // f32 storage of the point (~1e-6 m at metres) and of the angle (~4e-7 rad).
+        assert!(worst < 2e-5, "worst distance from the wall {worst}");
+    }
+
+    #[test]
+    fn interpolation_is_exact_at_the_samples_and_slerps_between() {
+        let mut motion = BodyMotion::new();
+        let times = [1_000u64, 5_001_000, 10_001_000, 15_001_000];
+        for (k, &t) in times.iter().enumerate() {
+            motion.push(t, some_pose(k as f64)).unwrap();
+        }
+        for (k, &t) in times.iter().enumerate() {
+            assert_eq!(motion.pose_at(t), Some(some_pose(k as f64)));
+        }
+        // Half way: translation midpoint, rotation half the relative turn.
+        let (a, b) = (some_pose(1.0), some_pose(2.0));
+        let mid = motion.pose_at(7_501_000).unwrap();
+        assert!((mid.translation - (a.translation + b.translation) * 0.5).length() < 1e-12);
+        let half = (a.rotation.inverse() * mid.rotation).angle_between(DQuat::IDENTITY);
+        let full = (a.rotation.inverse() * b.rotation).angle_between(DQuat::IDENTITY);
+        assert!((half - full / 2.0).abs() < 1e-12, "{half} {full}");
+        assert!((mid.rotation.angle_between(b.rotation) - full / 2.0).abs() < 1e-12);
+        // Approaching a sample from either side is continuous.
+        let near = motion.pose_at(10_000_999).unwrap();
+        assert!((near.translation - b.translation).length() < 1e-6);
+        assert!(near.rotation.angle_between(b.rotation) < 1e-6);
+        assert!(!motion.is_outside(7_501_000));
+        assert!(motion.is_outside(0) && motion.is_outside(15_001_001));
+    }
+
+    #[test]
+    fn outside_the_samples_the_nearest_interval_is_continued() {
+        let mut motion = BodyMotion::new();
+        let w = 2.0; // rad/s about z, 1 m/s along x
+        for k in 0..3u64 {
+            let t = k as f64 * 0.005;
+            let pose = Iso3::new(DQuat::from_rotation_z(w * t), DVec3::new(t, 0.0, 0.0));
+            motion.push(k * 5_000_000, pose).unwrap();
+        }
+        for t_ns in [20_000_000u64, 50_000_000] {
+            let t = t_ns as f64 * 1e-9;
+            let pose = motion.pose_at(t_ns).unwrap();
+            assert!((pose.translation - DVec3::new(t, 0.0, 0.0)).length() < 1e-12);
+            assert!(pose.rotation.angle_between(DQuat::from_rotation_z(w * t)) < 1e-9);
+        }
+        let mut single = BodyMotion::new();
+        single.push(7, some_pose(0.0)).unwrap();
+        assert_eq!(single.pose_at(0), Some(some_pose(0.0)));
+        assert_eq!(single.pose_at(1_000), Some(some_pose(0.0)));
+        assert_eq!(BodyMotion::new().pose_at(0), None);
+    }
+
+    #[test]
+    fn extrapolated_and_nonfinite_points_are_counted_not_lost() {
+        let extrinsics = Extrinsics::mid360_tilted();
+        let mut motion = BodyMotion::new();
+        motion.push(10_000_000, some_pose(0.0)).unwrap();
+        motion.push(20_000_000, some_pose(0.1)).unwrap();
+        let mut scan = empty_scan();
+        scan.start_time_ns = 5_000_000;
+        for i in 0..10u32 {
+            push_point(&mut scan, DVec3::new(3.0, 1.0, 0.5), i * 2_000_000, 0.5);
+        }
+        scan.points[3].x = f32::NAN;
+        scan.points[6].rotor_angle = f32::INFINITY;
+        let mut out = Vec::with_capacity(4);
+        let stats = deskew(&scan, &motion, &extrinsics, 20_000_000, &mut out);
+        // Times 5..23 ms: 5, 7, 9 before and 21, 23 after the samples; 3 and 6 are skipped.
+        assert_eq!(
+            stats,
+            DeskewStats {
+                written: 8,
+                skipped_nonfinite: 2,
+                extrapolated: 5,
+                reference_extrapolated: false
+            }
+        );
+        assert_eq!(out.len(), 8);
+        assert!(out.iter().all(|p| p.is_finite()));
+        // The capacity is reused.
+        let capacity = out.capacity();
+        let ptr = out.as_ptr();
+        deskew(&scan, &motion, &extrinsics, 30_000_000, &mut out);
+        assert_eq!((out.capacity(), out.as_ptr()), (capacity, ptr));
+        // With no motion at all the body is taken to be still.
+        let stats = deskew(&scan, &BodyMotion::new(), &extrinsics, 0, &mut out);
+        assert_eq!((stats.written, stats.extrapolated), (8, 8));
+        assert!(stats.reference_extrapolated);
+        let expected = extrinsics
+            .body_from_lidar(0.5f32 as f64)
+            .transform_point(stored(&scan, 0));
+        assert!((out[0] - expected).length() < 1e-12);
+    }
+
+    #[test]
+    fn push_rejects_bad_samples() {
+        let mut motion = BodyMotion::new();
+        motion.push(10, Iso3::IDENTITY).unwrap();
+        assert!(matches!(
+            motion.push(10, Iso3::IDENTITY),
+            Err(BodyMotionError::NotIncreasing { .. })
+        ));
+        let nan = Iso3::new(DQuat::IDENTITY, DVec3::new(f64::NAN, 0.0, 0.0));
+        assert!(matches!(
+            motion.push(11, nan),
+            Err(BodyMotionError::NonFinite { .. })
+        ));
+        let long = Iso3::new(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0), DVec3::ZERO);
+        assert!(matches!(
+            motion.push(12, long),
+            Err(BodyMotionError::NotUnit { .. })
+        ));
+        for k in 1..BODY_MOTION_CAPACITY as u64 {
+            motion.push(10 + k, Iso3::IDENTITY).unwrap();
+        }
+        assert_eq!(
+            motion.push(1_000, Iso3::IDENTITY),
+            Err(BodyMotionError::Full)
+        );
+        motion.clear();
+        assert!(motion.is_empty());
+        motion.push(0, Iso3::IDENTITY).unwrap();
+        assert_eq!(motion.len(), 1);
+    }
+
+    #[test]
+    fn the_extrinsics_turn_about_body_z() {
+        let e = Extrinsics::mid360_tilted();
+        let at_90 = e.body_from_lidar(PI / 2.0).transform_vector(DVec3::X);
+        assert!((at_90 - DVec3::Y).length() < 1e-12);
+        let side = e.body_from_lidar(0.0).transform_vector(DVec3::Y);
+        assert!((side.z - 0.5).abs() < 1e-12);
+    }
+}
