@@ -5,4 +5,5 @@
 
 pub mod deskew;
 pub mod propagation;
+pub mod update;
 pub mod voxel_map;

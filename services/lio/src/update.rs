@@ -1,0 +1,267 @@
+//! The iterated Kalman update with point-to-plane residuals against the voxel map.
+//!
+//! For each deskewed point `p_B` (body frame at the scan's end) the map's nearest points
+//! around `p_W = R p_B + t` give a local plane `n . x + d = 0`; the residual is
+//! `r = n . p_W + d` and its Jacobian with respect to the error state (rotation error on
+//! the right) is `[ -n^T R [p_B]x , n^T , 0 ... ]`. The update is iterated: residuals and
+//! planes are recomputed at each new estimate until the correction is small.
+//!
+//! Directions of the pose that the planes do not constrain (the eigenvalues of the
+//! information matrix below `degenerate_eigenvalue`) are reported and the correction is
+//! projected off them, so that noise alone does not push the state along a tunnel's axis.
+
+use glam::DVec3;
+use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, UnitQuaternion, Vector3};
+
+use crate::propagation::{block, skew, Covariance, NavState};
+use crate::voxel_map::VoxelMap;
+
+/// Settings of the update, with the defaults FAST-LIO-like systems use.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateConfig {
+    /// Neighbours for a plane (default 5).
+    pub plane_points: usize,
+    /// Farthest neighbour considered, m (default 1.0).
+    pub max_neighbour_distance: f64,
+    /// A neighbour farther than this from its fitted plane makes the plane invalid, m
+    /// (default 0.1).
+    pub plane_thickness: f64,
+    /// Residuals larger than this are outliers, m (default 0.5).
+    pub max_residual: f64,
+    /// Measurement noise, 1 sigma, m (default 0.03).
+    pub point_sigma: f64,
+    /// Iterations at most (default 4).
+    pub max_iterations: usize,
+    /// Converged when the correction is below this (rad and m, default 1e-4).
+    pub convergence: f64,
+    /// Eigenvalues of the 6x6 pose information below this mark a poorly constrained
+    /// direction (default 50, in 1/m^2 and 1/rad^2 per sigma^2-scaled point).
+    pub degenerate_eigenvalue: f64,
+}
+
+impl Default for UpdateConfig {
+    fn default() -> Self {
+        Self {
+            plane_points: 5,
+            max_neighbour_distance: 1.0,
+            plane_thickness: 0.1,
+            max_residual: 0.5,
+            point_sigma: 0.03,
+            max_iterations: 4,
+            convergence: 1e-4,
+            degenerate_eigenvalue: 50.0,
+        }
+    }
+}
+
+/// What an update did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct UpdateReport {
+    pub iterations: usize,
+    pub converged: bool,
+    /// Points that found a valid plane in the last iteration.
+    pub matched: usize,
+    /// Norm of the last correction (rad and m together).
+    pub last_correction: f64,
+    /// How many pose directions were poorly constrained in the last iteration.
+    pub degenerate_count: usize,
+    /// The poorly constrained directions (unit 6-vectors: rotation, position), up to 6.
+    pub weak_directions: [[f64; 6]; 6],
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum UpdateError {
+    #[error("no point of the scan found a plane in the map ({points} points tried)")]
+    NoMatches { points: usize },
+    #[error("the update produced a non-finite state")]
+    NonFinite,
+}
+
+/// Scratch buffers, kept between scans so that an update allocates nothing.
+#[derive(Debug, Default)]
+pub struct UpdateScratch {
+    neighbours: Vec<(f64, DVec3)>,
+    rows: Vec<(SVector<f64, 6>, f64)>,
+}
+
+/// Refines `state` (a prediction with covariance `covariance`) with the scan's points.
+pub fn iterated_update(
+    state: &mut NavState,
+    covariance: &mut Covariance,
+    points_in_body: &[DVec3],
+    map: &VoxelMap,
+    config: &UpdateConfig,
+    scratch: &mut UpdateScratch,
+) -> Result<UpdateReport, UpdateError> {
+    let prior = *state;
+    let prior_information = covariance
+        .try_inverse()
+        .unwrap_or_else(|| Covariance::identity() * 1e-6);
+    let inv_sigma2 = 1.0 / (config.point_sigma * config.point_sigma);
+    let mut report = UpdateReport {
+        iterations: 0,
+        converged: false,
+        matched: 0,
+        last_correction: f64::INFINITY,
+        degenerate_count: 0,
+        weak_directions: [[0.0; 6]; 6],
+    };
+    let mut information = Covariance::zeros();
+    for iteration in 0..config.max_iterations {
+        collect_rows(state, points_in_body, map, config, scratch);
+        report.iterations = iteration + 1;
+        report.matched = scratch.rows.len();
+        if scratch.rows.is_empty() {
+            return Err(UpdateError::NoMatches {
+                points: points_in_body.len(),
+            });
+        }
+        // Information form: (H^T R^-1 H + P^-1) dx = -H^T R^-1 r - P^-1 (x - x_prior).
+        let mut hth = SMatrix::<f64, 6, 6>::zeros();
+        let mut htr = SVector::<f64, 6>::zeros();
+        for (h, r) in &scratch.rows {
+            hth += h * h.transpose() * inv_sigma2;
+            htr += h * (*r * inv_sigma2);
+        }
+        information = prior_information;
+        let mut pose_block = information.fixed_view_mut::<6, 6>(0, 0);
+        pose_block += hth;
+        let difference = boxminus(state, &prior);
+        let mut rhs = -(prior_information * difference);
+        let mut rhs_pose = rhs.fixed_rows_mut::<6>(0);
+        rhs_pose -= htr;
+        let Some(mut correction) = information.clone().cholesky().map(|c| c.solve(&rhs)) else {
+            return Err(UpdateError::NonFinite);
+        };
+        let weak = weak_directions(&hth, config.degenerate_eigenvalue);
+        report.degenerate_count = weak.len();
+        for (i, w) in weak.iter().enumerate() {
+            report.weak_directions[i] = (*w).into();
+            let along = w.dot(&correction.fixed_rows::<6>(0));
+            let mut pose = correction.fixed_rows_mut::<6>(0);
+            pose -= w * along;
+        }
+        boxplus(state, &correction);
+        if !state.is_finite() {
+            return Err(UpdateError::NonFinite);
+        }
+        report.last_correction = correction.norm();
+        if report.last_correction < config.convergence {
+            report.converged = true;
+            break;
+        }
+    }
+    *covariance = information
+        .try_inverse()
+        .map(|p| (p + p.transpose()) * 0.5)
+        .unwrap_or(*covariance);
+    Ok(report)
+}
+
+/// One (Jacobian row over the pose, residual) per point with a valid plane.
+fn collect_rows(
+    state: &NavState,
+    points_in_body: &[DVec3],
+    map: &VoxelMap,
+    config: &UpdateConfig,
+    scratch: &mut UpdateScratch,
+) {
+    scratch.rows.clear();
+    let rotation = state.rotation.to_rotation_matrix().into_inner();
+    for p in points_in_body {
+        let p_b = Vector3::new(p.x, p.y, p.z);
+        let p_w = rotation * p_b + state.position;
+        map.knn(
+            DVec3::new(p_w.x, p_w.y, p_w.z),
+            config.plane_points,
+            config.max_neighbour_distance,
+            &mut scratch.neighbours,
+        );
+        if scratch.neighbours.len() < config.plane_points {
+            continue;
+        }
+        let Some((normal, d)) = fit_plane(&scratch.neighbours, config.plane_thickness) else {
+            continue;
+        };
+        let residual = normal.dot(&p_w) + d;
+        // Farther points may miss by more for the same angular error.
+        let range = p_b.norm().max(1.0);
+        if residual.abs() > config.max_residual || 1.0 - 0.9 * residual.abs() / range.sqrt() < 0.9 {
+            continue;
+        }
+        let d_rotation = -(normal.transpose() * rotation * skew(&p_b));
+        let mut row = SVector::<f64, 6>::zeros();
+        row.fixed_rows_mut::<3>(0)
+            .copy_from(&d_rotation.transpose());
+        row.fixed_rows_mut::<3>(3).copy_from(&normal);
+        scratch.rows.push((row, residual));
+    }
+}
+
+/// The plane through the points (least squares, unit normal), if they spread over a
+/// surface (not along a line, whose normal would be arbitrary) and all lie within
+/// `thickness` of it.
+pub fn fit_plane(points: &[(f64, DVec3)], thickness: f64) -> Option<(Vector3<f64>, f64)> {
+    let n = points.len() as f64;
+    let mean = points.iter().fold(Vector3::zeros(), |acc, (_, p)| {
+        acc + Vector3::new(p.x, p.y, p.z)
+    }) / n;
+    let mut scatter = Matrix3::zeros();
+    for (_, p) in points {
+        let q = Vector3::new(p.x, p.y, p.z) - mean;
+        scatter += q * q.transpose();
+    }
+    let eigen = SymmetricEigen::new(scatter);
+    let mut order = [0usize, 1, 2];
+    order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
+    let (smallest, middle) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
+    // Spread across the plane: at least about 2 cm in its second direction.
+    if middle < 10.0 * smallest.max(0.0) || middle < n * 0.02 * 0.02 {
+        return None;
+    }
+    let normal = eigen.eigenvectors.column(order[0]).into_owned();
+    let d = -normal.dot(&mean);
+    let flat = points
+        .iter()
+        .all(|(_, p)| (normal.dot(&Vector3::new(p.x, p.y, p.z)) + d).abs() <= thickness);
+    flat.then_some((normal, d))
+}
+
+/// Unit eigenvectors of the pose information whose eigenvalue is below `threshold`.
+fn weak_directions(hth: &SMatrix<f64, 6, 6>, threshold: f64) -> Vec<SVector<f64, 6>> {
+    let eigen = SymmetricEigen::new(*hth);
+    (0..6)
+        .filter(|&i| eigen.eigenvalues[i] < threshold)
+        .map(|i| eigen.eigenvectors.column(i).into_owned())
+        .collect()
+}
+
+/// `x (+) dx`: rotation on the right, the rest added.
+pub fn boxplus(state: &mut NavState, dx: &SVector<f64, 15>) {
+    let rotation = Vector3::new(
+        dx[block::ROTATION],
+        dx[block::ROTATION + 1],
+        dx[block::ROTATION + 2],
+    );
+    state.rotation *= UnitQuaternion::from_scaled_axis(rotation);
+    state.position += dx.fixed_rows::<3>(block::POSITION);
+    state.velocity += dx.fixed_rows::<3>(block::VELOCITY);
+    state.gyro_bias += dx.fixed_rows::<3>(block::GYRO_BIAS);
+    state.accel_bias += dx.fixed_rows::<3>(block::ACCEL_BIAS);
+}
+
+/// `a (-) b`: the error state that takes `b` to `a`.
+pub fn boxminus(a: &NavState, b: &NavState) -> SVector<f64, 15> {
+    let mut dx = SVector::<f64, 15>::zeros();
+    let rotation = (b.rotation.inverse() * a.rotation).scaled_axis();
+    dx.fixed_rows_mut::<3>(block::ROTATION).copy_from(&rotation);
+    dx.fixed_rows_mut::<3>(block::POSITION)
+        .copy_from(&(a.position - b.position));
+    dx.fixed_rows_mut::<3>(block::VELOCITY)
+        .copy_from(&(a.velocity - b.velocity));
+    dx.fixed_rows_mut::<3>(block::GYRO_BIAS)
+        .copy_from(&(a.gyro_bias - b.gyro_bias));
+    dx.fixed_rows_mut::<3>(block::ACCEL_BIAS)
+        .copy_from(&(a.accel_bias - b.accel_bias));
+    dx
+}
