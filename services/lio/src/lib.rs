@@ -4,6 +4,7 @@
 //! map.
 
 pub mod deskew;
+pub mod odometry;
 pub mod propagation;
 pub mod update;
 pub mod voxel_map;

@@ -158,13 +158,35 @@ impl Propagator {
                 max_ms: self.max_gap_ns as f64 * 1e-6,
             });
         }
-        let dt = dt_ns as f64 * 1e-9;
+        // The state may already be ahead of the previous sample (predicted to a scan's end).
+        let from_ns = previous_ns.max(self.time_ns);
+        if imu.time_ns <= from_ns {
+            self.last = Some((imu.time_ns, accel, gyro));
+            return Ok(());
+        }
+        let dt = (imu.time_ns - from_ns) as f64 * 1e-9;
         let omega = (previous_gyro + gyro) * 0.5 - self.state.gyro_bias;
         let specific_force = (previous_accel + accel) * 0.5 - self.state.accel_bias;
         self.integrate(omega, specific_force, dt);
         self.last = Some((imu.time_ns, accel, gyro));
         self.time_ns = imu.time_ns;
         Ok(())
+    }
+
+    /// Moves the state forward to `time_ns` with the last sample held (a scan that ends
+    /// between two IMU samples). Does nothing for a time not after the state's.
+    pub fn predict_to(&mut self, time_ns: u64) {
+        let Some((last_ns, accel, gyro)) = self.last else {
+            return;
+        };
+        if time_ns <= self.time_ns || time_ns <= last_ns {
+            return;
+        }
+        let dt = (time_ns - self.time_ns.max(last_ns)) as f64 * 1e-9;
+        let omega = gyro - self.state.gyro_bias;
+        let specific_force = accel - self.state.accel_bias;
+        self.integrate(omega, specific_force, dt);
+        self.time_ns = time_ns;
     }
 
     fn integrate(&mut self, omega: Vector3<f64>, specific_force: Vector3<f64>, dt: f64) {

@@ -1,0 +1,301 @@
+//! The LIO core: IMU propagation between scans, deskew, the iterated update against the
+//! voxel map, and the map's growth. Plain type, no I/O; the process and the offline runner
+//! call the same code.
+
+use std::collections::{HashSet, VecDeque};
+
+use aeos_types::{Imu, LidarScan};
+use glam::{DQuat, DVec3};
+use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+
+use crate::deskew::{deskew, BodyMotion, Extrinsics, Iso3};
+use crate::propagation::{Covariance, ImuNoiseDensity, NavState, PropagationError, Propagator};
+use crate::update::{iterated_update, UpdateConfig, UpdateError, UpdateReport, UpdateScratch};
+use crate::voxel_map::{VoxelMap, VoxelMapConfig};
+
+/// Settings of the odometry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LioConfig {
+    pub extrinsics: Extrinsics,
+    pub map: VoxelMapConfig,
+    pub update: UpdateConfig,
+    pub imu_noise: ImuNoiseDensity,
+    /// IMU samples farther apart are not integrated across (default 50 ms).
+    pub max_imu_gap_ns: u64,
+    /// Scan points are thinned to one per voxel of this size before the update (default 0.3 m).
+    pub scan_voxel_m: f64,
+    /// Map voxels farther than this from the body are dropped (default 100 m).
+    pub map_radius_m: f64,
+    /// IMU samples averaged to find gravity before the first scan (default 10, body at rest).
+    pub init_imu_samples: usize,
+}
+
+impl Default for LioConfig {
+    fn default() -> Self {
+        Self {
+            extrinsics: Extrinsics::mid360_tilted(),
+            map: VoxelMapConfig::default(),
+            update: UpdateConfig::default(),
+            imu_noise: ImuNoiseDensity::default(),
+            max_imu_gap_ns: 50_000_000,
+            scan_voxel_m: 0.3,
+            map_radius_m: 100.0,
+            init_imu_samples: 10,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum LioError {
+    #[error(transparent)]
+    Imu(#[from] PropagationError),
+    #[error("scan {seq}: {source}")]
+    Update {
+        seq: u64,
+        #[source]
+        source: UpdateError,
+    },
+    #[error(
+        "scan {seq} ends at {end_ns} ns, before the state at {state_ns} ns: out of order, skipped"
+    )]
+    ScanOutOfOrder {
+        seq: u64,
+        end_ns: u64,
+        state_ns: u64,
+    },
+    #[error("scan {seq}: no IMU yet to start from; skipped")]
+    NotInitialised { seq: u64 },
+    #[error("scan {seq} has no valid points; skipped")]
+    EmptyScan { seq: u64 },
+}
+
+/// The estimate after a scan.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LioEstimate {
+    pub time_ns: u64,
+    pub state: NavState,
+    pub covariance: Covariance,
+    /// None for the first scan, which only builds the map.
+    pub update: Option<UpdateReport>,
+    pub points_used: usize,
+}
+
+/// IMU samples held at most (2 s at 200 Hz).
+const IMU_QUEUE: usize = 400;
+
+/// LiDAR-inertial odometry for a LiDAR on a rotor.
+pub struct Lio {
+    config: LioConfig,
+    propagator: Option<Propagator>,
+    gravity_samples: Vec<Vector3<f64>>,
+    /// IMU samples newer than the state, waiting for the scan that ends after them.
+    imu_queue: VecDeque<Imu>,
+    motion: BodyMotion,
+    map: VoxelMap,
+    scratch: UpdateScratch,
+    deskewed: Vec<DVec3>,
+    thinned: Vec<DVec3>,
+    world: Vec<DVec3>,
+    occupied: HashSet<(i64, i64, i64)>,
+}
+
+impl Lio {
+    pub fn new(config: LioConfig) -> Self {
+        Self {
+            map: VoxelMap::new(config.map),
+            config,
+            propagator: None,
+            gravity_samples: Vec::with_capacity(config.init_imu_samples),
+            imu_queue: VecDeque::with_capacity(IMU_QUEUE),
+            motion: BodyMotion::new(),
+            scratch: UpdateScratch::default(),
+            deskewed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            thinned: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            world: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            occupied: HashSet::with_capacity(aeos_types::SCAN_MAX_POINTS),
+        }
+    }
+
+    pub fn map(&self) -> &VoxelMap {
+        &self.map
+    }
+
+    /// Feeds one IMU sample. Before the first scan the first samples find gravity (the
+    /// body must be at rest); after that samples wait until a scan ends after them, so that
+    /// the state is propagated exactly to each scan's end.
+    pub fn push_imu(&mut self, imu: &Imu) -> Result<(), LioError> {
+        if self.propagator.is_none() {
+            let accel = Vector3::from(imu.accel);
+            if accel.iter().all(|v| v.is_finite()) {
+                self.gravity_samples.push(accel);
+            }
+            if self.gravity_samples.len() >= self.config.init_imu_samples.max(1) {
+                self.start(imu);
+            }
+            return Ok(());
+        }
+        if self.imu_queue.len() == IMU_QUEUE {
+            // Scans stopped coming: keep propagating with the oldest sample.
+            if let Some(oldest) = self.imu_queue.pop_front() {
+                self.propagate(&oldest)?;
+            }
+        }
+        self.imu_queue.push_back(*imu);
+        Ok(())
+    }
+
+    fn propagate(&mut self, imu: &Imu) -> Result<(), LioError> {
+        let Some(p) = &mut self.propagator else {
+            return Ok(());
+        };
+        p.propagate(imu)?;
+        let pose = iso(&p.state);
+        if self.motion.push(p.time_ns(), pose).is_err() {
+            self.motion.clear();
+            let _ = self.motion.push(p.time_ns(), pose);
+        }
+        Ok(())
+    }
+
+    /// At rest the accelerometer reads -g in the body frame: level the state with it.
+    fn start(&mut self, imu: &Imu) {
+        let mean =
+            self.gravity_samples.iter().sum::<Vector3<f64>>() / self.gravity_samples.len() as f64;
+        let level = UnitQuaternion::rotation_between(&mean, &Vector3::z())
+            .unwrap_or_else(UnitQuaternion::identity);
+        let state = NavState {
+            rotation: level,
+            position: Vector3::zeros(),
+            velocity: Vector3::zeros(),
+            gyro_bias: Vector3::zeros(),
+            accel_bias: Vector3::zeros(),
+        };
+        let mut covariance = Covariance::identity() * 1e-6;
+        for i in 9..15 {
+            covariance[(i, i)] = 1e-4;
+        }
+        let mut propagator = Propagator::new(
+            state,
+            covariance,
+            imu.time_ns,
+            self.config.imu_noise,
+            self.config.max_imu_gap_ns,
+        );
+        let _ = propagator.propagate(imu);
+        self.motion.clear();
+        let _ = self.motion.push(imu.time_ns, iso(&propagator.state));
+        self.propagator = Some(propagator);
+    }
+
+    /// Deskews the scan with the propagated motion, refines the state at the scan's end
+    /// against the map, and adds the scan to the map.
+    pub fn process_scan(&mut self, scan: &LidarScan) -> Result<LioEstimate, LioError> {
+        let seq = scan.trace.seq;
+        let end = scan.end_time_ns;
+        let mut imu_error = None;
+        while self.imu_queue.front().is_some_and(|imu| imu.time_ns <= end) {
+            if let Some(imu) = self.imu_queue.pop_front() {
+                if let Err(e) = self.propagate(&imu) {
+                    imu_error.get_or_insert(e);
+                }
+            }
+        }
+        if let Some(e) = imu_error {
+            tracing::warn!("scan {seq}: {e}");
+        }
+        let Some(propagator) = &mut self.propagator else {
+            return Err(LioError::NotInitialised { seq });
+        };
+        if end < propagator.time_ns() {
+            return Err(LioError::ScanOutOfOrder {
+                seq,
+                end_ns: end,
+                state_ns: propagator.time_ns(),
+            });
+        }
+        propagator.predict_to(end);
+        let _ = self.motion.push(end, iso(&propagator.state));
+        let stats = deskew(
+            scan,
+            &self.motion,
+            &self.config.extrinsics,
+            end,
+            &mut self.deskewed,
+        );
+        if stats.written == 0 {
+            return Err(LioError::EmptyScan { seq });
+        }
+        thin(
+            &self.deskewed,
+            self.config.scan_voxel_m,
+            &mut self.occupied,
+            &mut self.thinned,
+        );
+        let first = self.map.point_count() == 0;
+        let update = if first {
+            None
+        } else {
+            let report = iterated_update(
+                &mut propagator.state,
+                &mut propagator.covariance,
+                &self.thinned,
+                &self.map,
+                &self.config.update,
+                &mut self.scratch,
+            )
+            .map_err(|source| LioError::Update { seq, source })?;
+            Some(report)
+        };
+        let pose = iso(&propagator.state);
+        self.world.clear();
+        self.world
+            .extend(self.thinned.iter().map(|p| pose.transform_point(*p)));
+        self.map.insert(&self.world);
+        self.map
+            .remove_far(pose.translation, self.config.map_radius_m);
+        self.motion.clear();
+        let _ = self.motion.push(end, pose);
+        Ok(LioEstimate {
+            time_ns: end,
+            state: propagator.state,
+            covariance: propagator.covariance,
+            update,
+            points_used: self.thinned.len(),
+        })
+    }
+}
+
+/// One point per voxel (the first), into `out`.
+fn thin(
+    points: &[DVec3],
+    voxel: f64,
+    occupied: &mut HashSet<(i64, i64, i64)>,
+    out: &mut Vec<DVec3>,
+) {
+    occupied.clear();
+    out.clear();
+    for p in points {
+        let key = (
+            (p.x / voxel).floor() as i64,
+            (p.y / voxel).floor() as i64,
+            (p.z / voxel).floor() as i64,
+        );
+        if occupied.insert(key) {
+            out.push(*p);
+        }
+    }
+}
+
+/// The state's pose as the deskew's transform type.
+fn iso(state: &NavState) -> Iso3 {
+    let q = state.rotation.quaternion();
+    Iso3::new(
+        DQuat::from_xyzw(q.i, q.j, q.k, q.w),
+        DVec3::new(state.position.x, state.position.y, state.position.z),
+    )
+}
+
+/// The inverse of [`iso`], for callers that hold glam poses.
+pub fn nav_rotation(q: DQuat) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
+}
