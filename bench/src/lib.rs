@@ -7,6 +7,7 @@
 //!   zero-copy through `aeos-bus` (iceoryx2) against a copy through a Unix domain socket.
 
 pub mod ape;
+pub mod lio_flight;
 pub mod sim_scan;
 pub mod transport;
 

@@ -30,6 +30,18 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
+    /// Odometry accuracy: simulator, ingest and LIO in lockstep over every scene; APE
+    /// (SE(3)-aligned) against the truth and drift in % of distance.
+    LioAccuracy {
+        /// Seconds flown per scene.
+        #[arg(long, default_value_t = 60.0)]
+        seconds: f64,
+        /// Rotor speed, rad/s.
+        #[arg(long, default_value_t = 8.0)]
+        rotor_speed: f64,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+    },
     /// The subscriber side of `transport` (started by it).
     #[command(hide = true)]
     TransportPeer {
@@ -74,6 +86,28 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
         BenchCommand::SimScan { scans, seed } => {
             let rows = aeos_bench::sim_scan::run_scan_bench(scans.max(1), seed)?;
             println!("{}", aeos_bench::sim_scan::to_markdown(&rows));
+            Ok(ExitCode::SUCCESS)
+        }
+        BenchCommand::LioAccuracy {
+            seconds,
+            rotor_speed,
+            seed,
+        } => {
+            println!("| scene | seconds | length m | scans | failed | APE rmse m | APE max m | rmse / length |");
+            println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+            for kind in aeos_sim::scene::SceneKind::ALL {
+                let f = aeos_bench::lio_flight::fly_lockstep(kind, seconds, rotor_speed, seed)
+                    .map_err(|e| anyhow::anyhow!("{}: {e}", kind.name()))?;
+                let (rmse, max) = f.ape.map_or((f64::NAN, f64::NAN), |a| (a.rmse, a.max));
+                println!(
+                    "| {} | {seconds:.0} | {:.1} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % |",
+                    f.scene,
+                    f.length_m,
+                    f.estimate.len(),
+                    f.failed_scans,
+                    100.0 * rmse / f.length_m.max(1e-9)
+                );
+            }
             Ok(ExitCode::SUCCESS)
         }
         BenchCommand::TransportPeer { args } => {

@@ -1,0 +1,113 @@
+//! Odometry accuracy on simulated flights: the simulator, ingest and LIO cores in lockstep,
+//! APE (SE(3)-aligned, as evo computes it) against the simulator's truth.
+
+use std::sync::Arc;
+
+use aeos_ingest::{Ingest, IngestConfig};
+use aeos_lio::odometry::{Lio, LioConfig};
+use aeos_sim::motion::{Trajectory, TumSample};
+use aeos_sim::scene::{Scene, SceneKind};
+use aeos_sim::{Sim, SimConfig};
+use aeos_types::{Encoder, Imu, LidarScan};
+use glam::{DQuat, DVec3};
+
+use crate::ape::{ape, Alignment, ApeResult};
+
+const START: u64 = 1_000_000_000_000;
+
+/// The truth and the estimate at each scan's end, and what went wrong.
+pub struct LockstepFlight {
+    pub scene: &'static str,
+    pub truth: Vec<TumSample>,
+    pub estimate: Vec<TumSample>,
+    pub failed_scans: usize,
+    pub length_m: f64,
+    pub ape: Option<ApeResult>,
+}
+
+/// Flies `seconds` of a scene with the rotor at `rotor_speed` (rad/s).
+pub fn fly_lockstep(
+    kind: SceneKind,
+    seconds: f64,
+    rotor_speed: f64,
+    seed: u64,
+) -> Result<LockstepFlight, String> {
+    let scene = Arc::new(Scene::generate(kind, seed).map_err(|e| e.to_string())?);
+    let trajectory =
+        Trajectory::along_path(&scene.path, scene.speed, 1.0, START).map_err(|e| e.to_string())?;
+    let truth_of = trajectory.clone();
+    let config = SimConfig {
+        seed,
+        initial_rotor_speed: rotor_speed,
+        ..SimConfig::default()
+    };
+    let mut sim = Sim::new(scene, trajectory, config).map_err(|e| e.to_string())?;
+    let mut frame = sim.new_frame();
+    let mut ingest = Ingest::new(IngestConfig::default()).map_err(|e| e.to_string())?;
+    let mut lio = Lio::new(LioConfig::default());
+    let mut imu: Imu = bytemuck::Zeroable::zeroed();
+    let mut encoder: Encoder = bytemuck::Zeroable::zeroed();
+    let mut scan = bytemuck::zeroed_box::<LidarScan>();
+    let mut flight = LockstepFlight {
+        scene: kind.name(),
+        truth: Vec::new(),
+        estimate: Vec::new(),
+        failed_scans: 0,
+        length_m: 0.0,
+        ape: None,
+    };
+    for _ in 0..(seconds * 10.0) as usize {
+        if !sim
+            .step(Some(rotor_speed), &mut frame)
+            .map_err(|e| e.to_string())?
+        {
+            break;
+        }
+        for raw in &frame.imu {
+            ingest.push_imu(raw, &mut imu).map_err(|e| e.to_string())?;
+            lio.push_imu(&imu).map_err(|e| e.to_string())?;
+        }
+        for raw in &frame.encoder {
+            ingest
+                .push_encoder(raw, &mut encoder)
+                .map_err(|e| e.to_string())?;
+        }
+        for packet in frame.packets() {
+            ingest.push_packet(packet).map_err(|e| e.to_string())?;
+            while ingest.take_scan(&mut scan) {
+                match lio.process_scan(&scan) {
+                    Ok(e) => {
+                        let q = e.state.rotation.quaternion();
+                        let t = e.time_ns as f64 * 1e-9;
+                        flight.estimate.push(TumSample {
+                            time_s: t,
+                            position: DVec3::new(
+                                e.state.position.x,
+                                e.state.position.y,
+                                e.state.position.z,
+                            ),
+                            orientation: DQuat::from_xyzw(q.i, q.j, q.k, q.w),
+                        });
+                        let pose = truth_of.pose_at(e.time_ns);
+                        flight.truth.push(TumSample {
+                            time_s: t,
+                            position: pose.translation,
+                            orientation: pose.rotation,
+                        });
+                    }
+                    Err(e) => {
+                        tracing::warn!("{}: {e}", kind.name());
+                        flight.failed_scans += 1;
+                    }
+                }
+            }
+        }
+    }
+    flight.length_m = flight
+        .truth
+        .windows(2)
+        .map(|w| (w[1].position - w[0].position).length())
+        .sum();
+    flight.ape = ape(&flight.truth, &flight.estimate, Alignment::Se3, 0.01, 0.0).ok();
+    Ok(flight)
+}
