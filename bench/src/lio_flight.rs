@@ -23,6 +23,9 @@ pub struct LockstepFlight {
     pub failed_scans: usize,
     pub length_m: f64,
     pub ape: Option<ApeResult>,
+    /// How the estimate was aligned: SE(3) (Umeyama), or by the first pose when the flight
+    /// is a straight line and Umeyama is degenerate (evo's `--align_origin`).
+    pub alignment: &'static str,
 }
 
 /// Flies `seconds` of a scene with the rotor at `rotor_speed` (rad/s).
@@ -55,6 +58,7 @@ pub fn fly_lockstep(
         failed_scans: 0,
         length_m: 0.0,
         ape: None,
+        alignment: "se3",
     };
     for _ in 0..(seconds * 10.0) as usize {
         if !sim
@@ -109,5 +113,23 @@ pub fn fly_lockstep(
         .map(|w| (w[1].position - w[0].position).length())
         .sum();
     flight.ape = ape(&flight.truth, &flight.estimate, Alignment::Se3, 0.01, 0.0).ok();
+    if flight.ape.is_none() {
+        if let (Some(t0), Some(e0)) = (flight.truth.first(), flight.estimate.first()) {
+            // world_from_estimate = truth0 * estimate0^-1
+            let rotation = t0.orientation * e0.orientation.inverse();
+            let translation = t0.position - rotation * e0.position;
+            let aligned: Vec<TumSample> = flight
+                .estimate
+                .iter()
+                .map(|s| TumSample {
+                    time_s: s.time_s,
+                    position: rotation * s.position + translation,
+                    orientation: rotation * s.orientation,
+                })
+                .collect();
+            flight.ape = ape(&flight.truth, &aligned, Alignment::None, 0.01, 0.0).ok();
+            flight.alignment = "origin";
+        }
+    }
     Ok(flight)
 }

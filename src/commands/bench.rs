@@ -93,8 +93,8 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             rotor_speed,
             seed,
         } => {
-            println!("| scene | seconds | length m | scans | failed | APE rmse m | APE max m | rmse / length |");
-            println!("|---|---:|---:|---:|---:|---:|---:|---:|");
+            println!("| scene | seconds | length m | scans | failed | alignment | APE rmse m | APE max m | rmse / length |");
+            println!("|---|---:|---:|---:|---:|---|---:|---:|---:|");
             for kind in aeos_sim::scene::SceneKind::ALL {
                 let f = aeos_bench::lio_flight::fly_lockstep(kind, seconds, rotor_speed, seed)
                     .map_err(|e| anyhow::anyhow!("{}: {e}", kind.name()))?;

@@ -2,6 +2,7 @@
 
 mod ape;
 mod bench;
+mod lio;
 mod log;
 mod record;
 mod replay;
@@ -23,6 +24,8 @@ pub enum Command {
     Record(record::RecordArgs),
     /// Publish a recorded flight log on the bus on its recorded schedule.
     Replay(replay::ReplayArgs),
+    /// Run ingest and LiDAR-inertial odometry over a recorded flight; write TUM trajectories.
+    Lio(lio::LioArgs),
     /// Inspect or generate flight logs.
     #[command(subcommand)]
     Log(log::LogCommand),
@@ -42,6 +45,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Service(args) => service::run(args),
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),
+        Command::Lio(args) => lio::run(args),
         Command::Log(command) => log::run(command),
         Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),

@@ -1,0 +1,147 @@
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use aeos_bench::ape::{ape, Alignment};
+use aeos_ingest::{Ingest, IngestConfig};
+use aeos_lio::odometry::{Lio, LioConfig};
+use aeos_replay::{FlightLog, MessageBuf, TimeOrdered};
+use aeos_sim::motion::{write_tum, TumSample};
+use aeos_sim::Pose;
+use aeos_types::{
+    Encoder, GroundTruth, Imu, LidarPacket, LidarScan, MessageKind, RawEncoder, RawImu,
+};
+use anyhow::Context;
+use clap::Args;
+use glam::{DQuat, DVec3};
+
+#[derive(Debug, Args)]
+pub struct LioArgs {
+    /// A sensor log (sensor/lidar, sensor/imu, sensor/encoder; sim/ground_truth if simulated).
+    pub file: PathBuf,
+    /// Where to write estimate.tum (and groundtruth.tum when the log has the truth).
+    #[arg(long, default_value = "out/lio")]
+    pub out: PathBuf,
+}
+
+/// Runs ingest and LIO over a recorded flight in log-time order, like the pipeline would.
+pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
+    let log = FlightLog::open(&args.file)?;
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let mut ingest = Ingest::new(IngestConfig::default())?;
+    let mut lio = Lio::new(LioConfig::default());
+    let mut buf = MessageBuf::new(MessageKind::LidarPacket);
+    let mut imu: Imu = bytemuck::Zeroable::zeroed();
+    let mut encoder: Encoder = bytemuck::Zeroable::zeroed();
+    let mut scan = bytemuck::zeroed_box::<LidarScan>();
+    let mut estimate: Vec<(f64, Pose)> = Vec::new();
+    let mut truth: Vec<(f64, Pose)> = Vec::new();
+    let mut problems = 0u64;
+    let kinds = [
+        MessageKind::LidarPacket,
+        MessageKind::RawImu,
+        MessageKind::RawEncoder,
+        MessageKind::GroundTruth,
+    ];
+    for record in TimeOrdered::new(log.raw_records(Some(&kinds)), 1_000_000_000) {
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => {
+                tracing::warn!("{e}");
+                problems += 1;
+                continue;
+            }
+        };
+        buf.fill(record.kind, &record.data);
+        let step: Result<(), String> = match record.kind {
+            MessageKind::RawImu => buf.view::<RawImu>().map_or(Ok(()), |raw| {
+                ingest.push_imu(raw, &mut imu).map_err(|e| e.to_string())?;
+                lio.push_imu(&imu).map_err(|e| e.to_string())
+            }),
+            MessageKind::RawEncoder => buf.view::<RawEncoder>().map_or(Ok(()), |raw| {
+                ingest
+                    .push_encoder(raw, &mut encoder)
+                    .map(|_| ())
+                    .map_err(|e| e.to_string())
+            }),
+            MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
+                ingest.push_packet(packet).map_err(|e| e.to_string())?;
+                while ingest.take_scan(&mut scan) {
+                    match lio.process_scan(&scan) {
+                        Ok(e) => {
+                            let q = e.state.rotation.quaternion();
+                            let pose = Pose::new(
+                                DQuat::from_xyzw(q.i, q.j, q.k, q.w),
+                                DVec3::new(
+                                    e.state.position.x,
+                                    e.state.position.y,
+                                    e.state.position.z,
+                                ),
+                            );
+                            estimate.push((e.time_ns as f64 * 1e-9, pose));
+                        }
+                        Err(e) => {
+                            tracing::warn!("{e}");
+                            problems += 1;
+                        }
+                    }
+                }
+                Ok(())
+            }),
+            MessageKind::GroundTruth => {
+                if let Some(t) = buf.view::<GroundTruth>() {
+                    let [x, y, z, w] = t.orientation;
+                    truth.push((
+                        t.time_ns as f64 * 1e-9,
+                        Pose::new(DQuat::from_xyzw(x, y, z, w), DVec3::from(t.position)),
+                    ));
+                }
+                Ok(())
+            }
+            _ => Ok(()),
+        };
+        if let Err(e) = step {
+            tracing::warn!("{}: {e}", record.kind.topic());
+            problems += 1;
+        }
+    }
+    let estimate_path = args.out.join("estimate.tum");
+    write_tum(&estimate_path, &estimate)?;
+    println!(
+        "{} poses in {} ({problems} problem(s) skipped)",
+        estimate.len(),
+        estimate_path.display()
+    );
+    if !truth.is_empty() {
+        let truth_path = args.out.join("groundtruth.tum");
+        write_tum(&truth_path, &truth)?;
+        let as_samples = |poses: &[(f64, Pose)]| -> Vec<TumSample> {
+            poses
+                .iter()
+                .map(|(t, p)| TumSample {
+                    time_s: *t,
+                    position: p.translation,
+                    orientation: p.rotation,
+                })
+                .collect()
+        };
+        match ape(
+            &as_samples(&truth),
+            &as_samples(&estimate),
+            Alignment::Se3,
+            0.01,
+            0.0,
+        ) {
+            Ok(r) => println!(
+                "APE (se3, {} pairs) against {}: rmse {:.4} m, mean {:.4} m, max {:.4} m",
+                r.pairs,
+                truth_path.display(),
+                r.rmse,
+                r.mean,
+                r.max
+            ),
+            Err(e) => println!("APE (se3) not computed: {e}; try `aeos ape --align none`"),
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
