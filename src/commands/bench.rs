@@ -100,11 +100,12 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
                     .map_err(|e| anyhow::anyhow!("{}: {e}", kind.name()))?;
                 let (rmse, max) = f.ape.map_or((f64::NAN, f64::NAN), |a| (a.rmse, a.max));
                 println!(
-                    "| {} | {seconds:.0} | {:.1} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % |",
+                    "| {} | {seconds:.0} | {:.1} | {} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % |",
                     f.scene,
                     f.length_m,
                     f.estimate.len(),
                     f.failed_scans,
+                    f.alignment,
                     100.0 * rmse / f.length_m.max(1e-9)
                 );
             }
