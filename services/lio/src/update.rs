@@ -133,10 +133,10 @@ pub fn iterated_update(
         let Some(mut correction) = information.clone().cholesky().map(|c| c.solve(&rhs)) else {
             return Err(UpdateError::NonFinite);
         };
-        let weak = weak_directions(&hth, config.degenerate_eigenvalue);
-        report.degenerate_count = weak.len();
-        for (i, w) in weak.iter().enumerate() {
-            report.weak_directions[i] = (*w).into();
+        report.degenerate_count = 0;
+        for w in weak_directions(&hth, config.degenerate_eigenvalue) {
+            report.weak_directions[report.degenerate_count] = w.into();
+            report.degenerate_count += 1;
             let along = w.dot(&correction.fixed_rows::<6>(0));
             let mut pose = correction.fixed_rows_mut::<6>(0);
             pose -= w * along;
@@ -228,12 +228,14 @@ pub fn fit_plane(points: &[(f64, DVec3)], thickness: f64) -> Option<(Vector3<f64
 }
 
 /// Unit eigenvectors of the pose information whose eigenvalue is below `threshold`.
-fn weak_directions(hth: &SMatrix<f64, 6, 6>, threshold: f64) -> Vec<SVector<f64, 6>> {
+fn weak_directions(
+    hth: &SMatrix<f64, 6, 6>,
+    threshold: f64,
+) -> impl Iterator<Item = SVector<f64, 6>> {
     let eigen = SymmetricEigen::new(*hth);
     (0..6)
-        .filter(|&i| eigen.eigenvalues[i] < threshold)
-        .map(|i| eigen.eigenvectors.column(i).into_owned())
-        .collect()
+        .filter(move |&i| eigen.eigenvalues[i] < threshold)
+        .map(move |i| eigen.eigenvectors.column(i).into_owned())
 }
 
 /// `x (+) dx`: rotation on the right, the rest added.
