@@ -1,0 +1,1 @@
+//! Hybrid MPC, the learned cost map, baseline policies.

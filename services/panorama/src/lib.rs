@@ -1,0 +1,1 @@
+//! Sliding local map -> panoramic depth maps (high-res with normals, and 80x40).
