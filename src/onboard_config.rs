@@ -15,6 +15,7 @@ pub struct OnboardConfig {
     /// Services started by `aeos up`, in order (default: `ingest`).
     pub services: Vec<ServiceEntry>,
     pub ingest: IngestConfig,
+    pub lio: aeos_lio::settings::LioSettings,
     pub sim: crate::services::sim::SimServiceConfig,
 }
 
@@ -95,5 +96,22 @@ impl OnboardConfig {
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The shipped file documents the defaults: parsing it gives the built-in values.
+    #[test]
+    fn shipped_onboard_toml_holds_the_defaults() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("config/onboard.toml");
+        let shipped = OnboardConfig::load(&path).expect("config/onboard.toml parses");
+        let defaults = OnboardConfig::default();
+        assert_eq!(shipped.supervisor, defaults.supervisor);
+        assert_eq!(shipped.ingest, defaults.ingest);
+        assert_eq!(shipped.lio, defaults.lio);
+        assert_eq!(shipped.sim, defaults.sim);
     }
 }

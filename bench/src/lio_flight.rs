@@ -26,6 +26,9 @@ pub struct LockstepFlight {
     /// How the estimate was aligned: SE(3) (Umeyama), or by the first pose when the flight
     /// is a straight line and Umeyama is degenerate (evo's `--align_origin`).
     pub alignment: &'static str,
+    /// Wall time of each `Lio::process_scan` call, ms, and the scan's point count.
+    pub scan_times_ms: Vec<f64>,
+    pub scan_points: Vec<usize>,
 }
 
 /// Flies `seconds` of a scene with the rotor at `rotor_speed` (rad/s).
@@ -59,6 +62,8 @@ pub fn fly_lockstep(
         length_m: 0.0,
         ape: None,
         alignment: "se3",
+        scan_times_ms: Vec::new(),
+        scan_points: Vec::new(),
     };
     for _ in 0..(seconds * 10.0) as usize {
         if !sim
@@ -79,7 +84,13 @@ pub fn fly_lockstep(
         for packet in frame.packets() {
             ingest.push_packet(packet).map_err(|e| e.to_string())?;
             while ingest.take_scan(&mut scan) {
-                match lio.process_scan(&scan) {
+                let started = std::time::Instant::now();
+                let result = lio.process_scan(&scan);
+                flight
+                    .scan_times_ms
+                    .push(started.elapsed().as_secs_f64() * 1e3);
+                flight.scan_points.push(scan.points().len());
+                match result {
                     Ok(e) => {
                         let q = e.state.rotation.quaternion();
                         let t = e.time_ns as f64 * 1e-9;

@@ -30,9 +30,13 @@ pub enum BenchCommand {
         #[arg(long, default_value_t = 1)]
         seed: u64,
     },
-    /// Odometry accuracy: simulator, ingest and LIO in lockstep over every scene; APE
-    /// (SE(3)-aligned) against the truth and drift in % of distance.
+    /// Odometry accuracy and speed: simulator, ingest and LIO in lockstep over every scene;
+    /// APE (SE(3)-aligned) against the truth, drift in % of distance, and the time of each
+    /// `process_scan` (one thread; the simulator runs between scans, not during).
     LioAccuracy {
+        /// Scenes to fly, comma-separated (default: all eight).
+        #[arg(long, value_delimiter = ',')]
+        scenes: Vec<String>,
         /// Seconds flown per scene.
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
@@ -89,24 +93,31 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         BenchCommand::LioAccuracy {
+            scenes,
             seconds,
             rotor_speed,
             seed,
         } => {
-            println!("| scene | seconds | length m | scans | failed | alignment | APE rmse m | APE max m | rmse / length |");
-            println!("|---|---:|---:|---:|---:|---|---:|---:|---:|");
-            for kind in aeos_sim::scene::SceneKind::ALL {
+            let kinds = crate::commands::sim::scene_kinds(&scenes)?;
+            println!("| scene | seconds | length m | scans | failed | alignment | APE rmse m | APE max m | rmse / length | points/scan | LIO ms p50 | p99 | max |");
+            println!("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+            for kind in kinds {
                 let f = aeos_bench::lio_flight::fly_lockstep(kind, seconds, rotor_speed, seed)
                     .map_err(|e| anyhow::anyhow!("{}: {e}", kind.name()))?;
                 let (rmse, max) = f.ape.map_or((f64::NAN, f64::NAN), |a| (a.rmse, a.max));
+                let times = aeos_bench::sim_scan::percentiles(f.scan_times_ms.clone());
+                let points = f.scan_points.iter().sum::<usize>() / f.scan_points.len().max(1);
                 println!(
-                    "| {} | {seconds:.0} | {:.1} | {} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % |",
+                    "| {} | {seconds:.0} | {:.1} | {} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % | {points} | {:.2} | {:.2} | {:.2} |",
                     f.scene,
                     f.length_m,
                     f.estimate.len(),
                     f.failed_scans,
                     f.alignment,
-                    100.0 * rmse / f.length_m.max(1e-9)
+                    100.0 * rmse / f.length_m.max(1e-9),
+                    times.p50,
+                    times.p99,
+                    times.max
                 );
             }
             Ok(ExitCode::SUCCESS)

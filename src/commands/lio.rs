@@ -2,14 +2,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use aeos_bench::ape::{ape, Alignment};
-use aeos_ingest::{Ingest, IngestConfig};
-use aeos_lio::odometry::{Lio, LioConfig};
+use aeos_ingest::IngestConfig;
+use aeos_lio::odometry::LioConfig;
+use aeos_pipeline::{ChainError, OdometryChain, OdometryOutput};
 use aeos_replay::{FlightLog, MessageBuf, TimeOrdered};
 use aeos_sim::motion::{write_tum, TumSample};
 use aeos_sim::Pose;
-use aeos_types::{
-    Encoder, GroundTruth, Imu, LidarPacket, LidarScan, MessageKind, RawEncoder, RawImu,
-};
+use aeos_types::{GroundTruth, LidarPacket, MessageKind, RawEncoder, RawImu};
 use anyhow::Context;
 use clap::Args;
 use glam::{DQuat, DVec3};
@@ -28,21 +27,29 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     let log = FlightLog::open(&args.file)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut ingest = Ingest::new(IngestConfig::default())?;
-    let mut lio = Lio::new(LioConfig::default());
+    let mut chain = OdometryChain::new(IngestConfig::default(), LioConfig::default())?;
     let mut buf = MessageBuf::new(MessageKind::LidarPacket);
-    let mut imu: Imu = bytemuck::Zeroable::zeroed();
-    let mut encoder: Encoder = bytemuck::Zeroable::zeroed();
-    let mut scan = bytemuck::zeroed_box::<LidarScan>();
     let mut estimate: Vec<(f64, Pose)> = Vec::new();
     let mut truth: Vec<(f64, Pose)> = Vec::new();
     let mut problems = 0u64;
+    let mut skipped_scans = 0u64;
     let kinds = [
         MessageKind::LidarPacket,
         MessageKind::RawImu,
         MessageKind::RawEncoder,
         MessageKind::GroundTruth,
     ];
+    let mut on_scan = |out: OdometryOutput<'_>| match out.result {
+        Ok((_, odometry, _)) => {
+            let [x, y, z, w] = odometry.orientation;
+            let pose = Pose::new(DQuat::from_xyzw(x, y, z, w), DVec3::from(odometry.position));
+            estimate.push((odometry.time_ns as f64 * 1e-9, pose));
+        }
+        Err(e) => {
+            tracing::warn!("{e}");
+            skipped_scans += 1;
+        }
+    };
     for record in TimeOrdered::new(log.raw_records(Some(&kinds)), 1_000_000_000) {
         let record = match record {
             Ok(r) => r,
@@ -53,41 +60,16 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
             }
         };
         buf.fill(record.kind, &record.data);
-        let step: Result<(), String> = match record.kind {
-            MessageKind::RawImu => buf.view::<RawImu>().map_or(Ok(()), |raw| {
-                ingest.push_imu(raw, &mut imu).map_err(|e| e.to_string())?;
-                lio.push_imu(&imu).map_err(|e| e.to_string())
-            }),
-            MessageKind::RawEncoder => buf.view::<RawEncoder>().map_or(Ok(()), |raw| {
-                ingest
-                    .push_encoder(raw, &mut encoder)
-                    .map(|_| ())
-                    .map_err(|e| e.to_string())
-            }),
-            MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
-                ingest.push_packet(packet).map_err(|e| e.to_string())?;
-                while ingest.take_scan(&mut scan) {
-                    match lio.process_scan(&scan) {
-                        Ok(e) => {
-                            let q = e.state.rotation.quaternion();
-                            let pose = Pose::new(
-                                DQuat::from_xyzw(q.i, q.j, q.k, q.w),
-                                DVec3::new(
-                                    e.state.position.x,
-                                    e.state.position.y,
-                                    e.state.position.z,
-                                ),
-                            );
-                            estimate.push((e.time_ns as f64 * 1e-9, pose));
-                        }
-                        Err(e) => {
-                            tracing::warn!("{e}");
-                            problems += 1;
-                        }
-                    }
-                }
-                Ok(())
-            }),
+        let step: Result<(), ChainError> = match record.kind {
+            MessageKind::RawImu => buf
+                .view::<RawImu>()
+                .map_or(Ok(()), |raw| chain.push_raw_imu(raw).map(|_| ())),
+            MessageKind::RawEncoder => buf
+                .view::<RawEncoder>()
+                .map_or(Ok(()), |raw| chain.push_raw_encoder(raw).map(|_| ())),
+            MessageKind::LidarPacket => buf
+                .view::<LidarPacket>()
+                .map_or(Ok(()), |packet| chain.push_packet(packet, &mut on_scan)),
             MessageKind::GroundTruth => {
                 if let Some(t) = buf.view::<GroundTruth>() {
                     let [x, y, z, w] = t.orientation;
@@ -105,6 +87,8 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
             problems += 1;
         }
     }
+    chain.finish(&mut on_scan);
+    problems += skipped_scans;
     let estimate_path = args.out.join("estimate.tum");
     write_tum(&estimate_path, &estimate)?;
     println!(

@@ -19,6 +19,8 @@ pub struct ServiceArgs {
 pub enum ServiceName {
     /// Raw packets, IMU and encoder -> scans with per-point time and rotor angle.
     Ingest,
+    /// Scans and IMU -> odometry (pose, velocity, 6x6 covariance) and the registered scan.
+    Lio,
     /// The simulator in real time: publishes sensor/* and sim/ground_truth, obeys control/motor.
     Sim,
 }
@@ -28,6 +30,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let bus = Bus::open(BusConfig::from_env(), service_node_name(args.name))?;
     match args.name {
         ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
+        ServiceName::Lio => crate::services::lio::run(&bus, config.lio.to_config()?)?,
         ServiceName::Sim => crate::services::sim::run(&bus, config.sim)?,
     }
     Ok(ExitCode::SUCCESS)
@@ -36,6 +39,7 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
 fn service_node_name(name: ServiceName) -> &'static str {
     match name {
         ServiceName::Ingest => "ingest",
+        ServiceName::Lio => "lio",
         ServiceName::Sim => "sim",
     }
 }

@@ -185,11 +185,7 @@ pub fn run(command: SimCommand) -> anyhow::Result<ExitCode> {
         SimCommand::Pictures { scene, out, seed } => {
             std::fs::create_dir_all(&out)
                 .with_context(|| format!("cannot create {}", out.display()))?;
-            let kinds: Vec<SceneKind> = match scene {
-                Some(name) => vec![SceneKind::from_name(&name)
-                    .with_context(|| format!("unknown scene {name:?}"))?],
-                None => SceneKind::ALL.to_vec(),
-            };
+            let kinds = scene_kinds(scene.as_slice())?;
             for kind in kinds {
                 pictures(kind, seed, &out)?;
             }
@@ -358,4 +354,20 @@ pub fn fill_ground_truth(truth: &mut GroundTruth, frame: &aeos_sim::SensorFrame)
     truth.velocity = frame.velocity.to_array();
     truth.rotor_angle = frame.rotor_angle;
     truth.rotor_speed = frame.rotor_speed;
+}
+
+/// Scenes by name (all eight when `names` is empty); an unknown name lists the known ones.
+pub fn scene_kinds(names: &[String]) -> anyhow::Result<Vec<SceneKind>> {
+    if names.is_empty() {
+        return Ok(SceneKind::ALL.to_vec());
+    }
+    names
+        .iter()
+        .map(|name| {
+            SceneKind::from_name(name).with_context(|| {
+                let known: Vec<&str> = SceneKind::ALL.iter().map(|k| k.name()).collect();
+                format!("unknown scene {name:?}; known: {}", known.join(", "))
+            })
+        })
+        .collect()
 }

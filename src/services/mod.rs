@@ -2,4 +2,5 @@
 
 pub mod error_log;
 pub mod ingest;
+pub mod lio;
 pub mod sim;

@@ -103,6 +103,15 @@ impl Extrinsics {
             ),
         }
     }
+
+    /// The narrow 70 deg sensor of `aeos_sim::lidar::LidarModel::narrow70`: looking along
+    /// the rotor's x axis, 5 cm out from it and 4 cm up.
+    pub fn narrow70() -> Self {
+        Self {
+            body_from_motor_base: Iso3::new(DQuat::IDENTITY, DVec3::new(0.0, 0.0, -0.08)),
+            rotor_from_lidar: Iso3::new(DQuat::IDENTITY, DVec3::new(0.05, 0.0, 0.04)),
+        }
+    }
 }
 
 /// How many poses a [`BodyMotion`] holds (a 0.1 s scan at a 200 Hz propagation needs 21).

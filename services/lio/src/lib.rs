@@ -6,5 +6,7 @@
 pub mod deskew;
 pub mod odometry;
 pub mod propagation;
+pub mod settings;
 pub mod update;
 pub mod voxel_map;
+pub mod wire;

@@ -120,6 +120,12 @@ impl Lio {
         &self.map
     }
 
+    /// The last processed scan, deskewed, in the world frame at its estimated pose.
+    pub fn registered_points(&self) -> impl Iterator<Item = DVec3> + '_ {
+        let pose = self.propagator.as_ref().map_or(Iso3::IDENTITY, |p| iso(&p.state));
+        self.deskewed.iter().map(move |p| pose.transform_point(*p))
+    }
+
     /// Feeds one IMU sample. Before the first scan the first samples find gravity (the
     /// body must be at rest); after that samples wait until a scan ends after them, so that
     /// the state is propagated exactly to each scan's end.
