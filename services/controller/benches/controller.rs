@@ -1,0 +1,166 @@
+//! Controller benchmark, single-threaded: the cost-map network (f32 reference and compact
+//! int8), the MPC solve alone (warm-started, closed loop), and the whole controller step
+//! with the aeos policy; p50/p99/max in microseconds.
+//!
+//! Run: `cargo bench -p aeos-controller --bench controller`
+
+use aeos_controller::{
+    Controller, ControllerConfig, ControllerInputs, LearnedCost, MpcConfig, MpcProblem, MpcSolver,
+    NetworkInput, NeuralCostMap, SplitMix64, UncertaintyCost, UncertaintyScale,
+};
+use aeos_types::{MotorCommand, Odometry, Panorama, UncertaintyProfile};
+use bytemuck::Zeroable;
+use std::f64::consts::TAU;
+use std::hint::black_box;
+use std::time::Instant;
+
+const NETWORK_RUNS: usize = 2_000;
+const STEPS: usize = 20_000;
+
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+}
+
+fn report(name: &str, mut us: Vec<f64>) {
+    us.sort_by(|a, b| a.total_cmp(b));
+    println!(
+        "{name:<34} p50 {:>8.2} us  p99 {:>8.2} us  max {:>8.2} us  ({} runs)",
+        percentile(&us, 0.5),
+        percentile(&us, 0.99),
+        us[us.len() - 1],
+        us.len()
+    );
+}
+
+/// A smooth 72-sample profile (1 + a few harmonics), as the uncertainty stage produces.
+fn profile(rng: &mut SplitMix64, time: f64) -> UncertaintyProfile {
+    let mut p = UncertaintyProfile::zeroed();
+    p.len = 72;
+    p.delta_theta = TAU / 72.0;
+    for (s, v) in p.values[..72].iter_mut().enumerate() {
+        let a = s as f64 * p.delta_theta;
+        *v = 1.0
+            + 0.4 * (a + 0.3 * time).cos()
+            + 0.2 * (3.0 * a - time).cos()
+            + 0.02 * rng.uniform();
+    }
+    p
+}
+
+fn random_input(rng: &mut SplitMix64) -> NetworkInput {
+    let mut input = NetworkInput::default();
+    for d in input.depth.iter_mut() {
+        *d = rng.uniform() as f32;
+    }
+    for s in input.state.iter_mut() {
+        *s = rng.range(-1.0, 1.0) as f32;
+    }
+    input
+}
+
+fn main() {
+    let mut rng = SplitMix64::new(42);
+    let network = NeuralCostMap::seeded(1);
+    let compact = network.compact();
+    println!(
+        "controller bench: compact kernel {:?}, {} bytes (f32 {} bytes)",
+        compact.kernel(),
+        compact.size_bytes(),
+        aeos_controller::weights::file_len()
+    );
+
+    let inputs: Vec<NetworkInput> = (0..16).map(|_| random_input(&mut rng)).collect();
+    for (name, compact_path) in [("mlp f32", false), ("mlp compact int8", true)] {
+        let runs = if compact_path {
+            10 * NETWORK_RUNS
+        } else {
+            NETWORK_RUNS
+        };
+        let mut us = Vec::with_capacity(runs);
+        for i in 0..runs {
+            let input = &inputs[i % inputs.len()];
+            let t = Instant::now();
+            let out = if compact_path {
+                compact.infer(black_box(input))
+            } else {
+                network.infer(black_box(input))
+            };
+            us.push(t.elapsed().as_secs_f64() * 1e6);
+            black_box(out);
+        }
+        report(name, us);
+    }
+
+    // MPC alone, in closed loop so that warm starts are what the controller sees.
+    let config = MpcConfig::default();
+    let mut solver = MpcSolver::new(config);
+    let mut cost = UncertaintyCost::new(config.kink_smoothing).expect("valid smoothing");
+    let learned = LearnedCost {
+        q_theta: 2.0,
+        q_omega: 0.5,
+        q_theta_lin: -3.0,
+        q_omega_lin: -1.0,
+    };
+    let (mut theta, mut omega_prev, mut iterations) = (0.0, None, 0u64);
+    let mut us = Vec::with_capacity(STEPS);
+    for step in 0..STEPS {
+        let p = profile(&mut rng, step as f64 * 0.1);
+        cost.rebuild(&p, UncertaintyScale::Mean)
+            .expect("valid profile");
+        let problem = MpcProblem {
+            theta,
+            omega_prev,
+            uncertainty: Some(&cost),
+            learned,
+        };
+        let t = Instant::now();
+        let r = solver.solve(black_box(&problem));
+        us.push(t.elapsed().as_secs_f64() * 1e6);
+        iterations += r.iterations as u64;
+        let command = solver.solution()[0];
+        theta += command * config.dt;
+        omega_prev = Some(command);
+    }
+    report("mpc solve (T=10, warm)", us);
+    println!(
+        "  mean Newton steps per solve {:.2}",
+        iterations as f64 / STEPS as f64
+    );
+
+    // The whole step: profile -> C_unc, panorama -> network -> C_nn, solve, command.
+    let mut controller =
+        Controller::new(ControllerConfig::default(), NeuralCostMap::seeded(1)).expect("config");
+    let mut odometry = Odometry::zeroed();
+    odometry.orientation = [0.0, 0.0, 0.0, 1.0];
+    odometry.velocity = [2.0, 0.1, 0.0];
+    for i in 0..6 {
+        odometry.covariance[i * 7] = 1e-3;
+    }
+    let mut panorama: Box<Panorama> = bytemuck::zeroed_box();
+    for d in panorama.depth_lo.iter_mut() {
+        *d = rng.range(0.0, 45.0) as f32;
+    }
+    let profiles: Vec<UncertaintyProfile> =
+        (0..64).map(|i| profile(&mut rng, i as f64 * 0.1)).collect();
+    let mut out = MotorCommand::zeroed();
+    let mut angle = 0.0;
+    let mut us = Vec::with_capacity(STEPS);
+    for step in 0..STEPS {
+        let inputs = ControllerInputs {
+            odometry: &odometry,
+            profile: Some(&profiles[step % profiles.len()]),
+            panorama: Some(&panorama),
+            rotor_angle: angle,
+            time_ns: step as u64 * 100_000_000,
+        };
+        let t = Instant::now();
+        let r = controller.step(black_box(&inputs), &mut out);
+        us.push(t.elapsed().as_secs_f64() * 1e6);
+        black_box(r.expect("valid inputs"));
+        angle += out.angular_velocity * 0.1;
+        // The panorama changes a little every frame.
+        let i = step % panorama.depth_lo.len();
+        panorama.depth_lo[i] = rng.range(0.0, 45.0) as f32;
+    }
+    report("controller step (aeos, compact)", us);
+}

@@ -1,0 +1,190 @@
+use super::fixtures;
+use crate::{
+    Controller, ControllerConfig, ControllerError, ControllerInputs, Inference, MissingInput,
+    NeuralCostMap, Policy, SplitMix64,
+};
+use aeos_types::{MotorCommand, Odometry, Panorama, PolicyId, UncertaintyProfile};
+use bytemuck::Zeroable;
+
+struct World {
+    odometry: Odometry,
+    profile: UncertaintyProfile,
+    panorama: Box<Panorama>,
+}
+
+fn world(seed: u64) -> World {
+    let mut rng = SplitMix64::new(seed);
+    let mut odometry = Odometry::zeroed();
+    odometry.orientation = [0.0, 0.0, 0.0, 1.0];
+    odometry.velocity = [1.5, 0.2, 0.0];
+    for i in 0..6 {
+        odometry.covariance[i * 7] = 1e-3;
+    }
+    let mut panorama: Box<Panorama> = bytemuck::zeroed_box();
+    for d in panorama.depth_lo.iter_mut() {
+        *d = rng.range(0.0, 50.0) as f32;
+    }
+    World {
+        odometry,
+        profile: fixtures::profile(&mut rng, 72),
+        panorama,
+    }
+}
+
+fn controller(policy: Policy) -> Controller {
+    let config = ControllerConfig {
+        policy,
+        ..ControllerConfig::default()
+    };
+    Controller::new(config, NeuralCostMap::seeded(1)).unwrap()
+}
+
+fn inputs<'a>(w: &'a World, profile: bool, panorama: bool, angle: f64) -> ControllerInputs<'a> {
+    ControllerInputs {
+        odometry: &w.odometry,
+        profile: profile.then_some(&w.profile),
+        panorama: panorama.then_some(&*w.panorama),
+        rotor_angle: angle,
+        time_ns: 5_000,
+    }
+}
+
+#[test]
+fn every_policy_commands_within_bounds_and_names_itself() {
+    let w = world(1);
+    for policy in Policy::ALL {
+        let mut c = controller(policy);
+        let mut out = MotorCommand::zeroed();
+        let mut angle = 0.3;
+        let mut commands = Vec::new();
+        for _ in 0..20 {
+            let report = c.step(&inputs(&w, true, true, angle), &mut out).unwrap();
+            assert_eq!(report.applied, policy);
+            assert_eq!(out.policy, policy.id() as u32);
+            assert_eq!(out.time_ns, 5_000);
+            assert!(out.angular_velocity.abs() <= 8.0);
+            assert_eq!(report.solve.is_some(), policy.uses_solver());
+            if let Some(solve) = report.solve {
+                assert!(solve.converged, "{policy}: {solve:?}");
+            }
+            assert_eq!(report.learned.is_some(), policy.uses_network());
+            commands.push(out.angular_velocity);
+            angle += out.angular_velocity * 0.1;
+        }
+        match policy {
+            Policy::FixedSlow => assert!(commands.iter().all(|&v| v == 1.0)),
+            Policy::FixedFast => assert!(commands.iter().all(|&v| v == 8.0)),
+            Policy::Random => assert!(commands.windows(2).all(|p| p[0] != p[1])),
+            _ => {}
+        }
+    }
+}
+
+#[test]
+fn random_policy_is_deterministic_per_seed() {
+    let w = world(2);
+    let run = || {
+        let mut c = controller(Policy::Random);
+        let mut out = MotorCommand::zeroed();
+        (0..10)
+            .map(|_| {
+                c.step(&inputs(&w, false, false, 0.0), &mut out).unwrap();
+                out.angular_velocity
+            })
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn missing_inputs_fall_back_and_are_reported() {
+    let w = world(3);
+    let mut c = controller(Policy::Aeos);
+    let mut out = MotorCommand::zeroed();
+    let report = c.step(&inputs(&w, false, true, 0.0), &mut out).unwrap();
+    assert_eq!(report.missing, Some(MissingInput::UncertaintyProfile));
+    assert_eq!(report.applied, Policy::FixedFast);
+    assert_eq!(
+        (out.angular_velocity, out.policy),
+        (8.0, PolicyId::FixedFast as u32)
+    );
+    let report = c.step(&inputs(&w, true, false, 0.0), &mut out).unwrap();
+    assert_eq!(report.missing, Some(MissingInput::Panorama));
+    let report = c.step(&inputs(&w, true, true, 0.0), &mut out).unwrap();
+    assert_eq!((report.missing, report.applied), (None, Policy::Aeos));
+    assert_eq!(out.policy, PolicyId::Aeos as u32);
+    // The MPC baseline needs no panorama.
+    let mut mpc = controller(Policy::Mpc);
+    let report = mpc.step(&inputs(&w, true, false, 0.0), &mut out).unwrap();
+    assert_eq!((report.missing, report.applied), (None, Policy::Mpc));
+}
+
+#[test]
+fn bad_inputs_are_errors_that_leave_the_command_untouched() {
+    let mut w = world(4);
+    let mut c = controller(Policy::Aeos);
+    let mut out = MotorCommand::zeroed();
+    out.angular_velocity = 3.25;
+    w.profile.values[5] = f64::NAN;
+    let err = c.step(&inputs(&w, true, true, 0.0), &mut out).unwrap_err();
+    assert!(
+        matches!(err, ControllerError::Profile(_)) && err.to_string().contains("values[5]"),
+        "{err}"
+    );
+    assert_eq!(out.angular_velocity, 3.25);
+    w.profile.values[5] = 1.0;
+    let err = c
+        .step(&inputs(&w, true, true, f64::NAN), &mut out)
+        .unwrap_err();
+    assert!(err.to_string().contains("rotor_angle"), "{err}");
+    w.odometry.covariance[28] = f64::NAN;
+    let err = c.step(&inputs(&w, true, true, 0.0), &mut out).unwrap_err();
+    assert!(err.to_string().contains("covariance"), "{err}");
+    assert_eq!(out.angular_velocity, 3.25);
+}
+
+#[test]
+fn compact_and_f32_inference_agree_on_the_command() {
+    let w = world(5);
+    let mut commands = Vec::new();
+    for inference in [Inference::Compact, Inference::F32] {
+        let config = ControllerConfig {
+            inference,
+            ..ControllerConfig::default()
+        };
+        let mut c = Controller::new(config, NeuralCostMap::seeded(1)).unwrap();
+        let mut out = MotorCommand::zeroed();
+        let report = c.step(&inputs(&w, true, true, 0.7), &mut out).unwrap();
+        commands.push((out.angular_velocity, report.learned.unwrap()));
+    }
+    let ((a, la), (b, lb)) = (commands[0], commands[1]);
+    assert!(
+        (la.q_theta / lb.q_theta - 1.0).abs() < 0.05,
+        "{la:?} {lb:?}"
+    );
+    assert!((a - b).abs() < 0.5, "{a} vs {b}");
+}
+
+#[test]
+fn configuration_problems_are_refused() {
+    let config = ControllerConfig {
+        mpc: crate::MpcConfig {
+            horizon: 51,
+            ..Default::default()
+        },
+        ..ControllerConfig::default()
+    };
+    let err = Controller::new(config, NeuralCostMap::seeded(1))
+        .err()
+        .unwrap();
+    assert!(err.to_string().contains("mpc.horizon 51"), "{err}");
+    let config = ControllerConfig {
+        weights: Some("/nonexistent/cost_map.bin".into()),
+        ..ControllerConfig::default()
+    };
+    let err = Controller::from_config(config).err().unwrap();
+    assert!(
+        err.to_string().contains("/nonexistent/cost_map.bin"),
+        "{err}"
+    );
+}
