@@ -28,6 +28,9 @@ pub struct LockstepFlight {
     pub alignment: &'static str,
     /// Wall time of each `Lio::process_scan` call, ms, and the scan's point count.
     pub scan_times_ms: Vec<f64>,
+    /// CPU time of the same calls on this thread, ms: what preemption on a busy machine
+    /// does not inflate.
+    pub scan_cpu_ms: Vec<f64>,
     pub scan_points: Vec<usize>,
 }
 
@@ -63,6 +66,7 @@ pub fn fly_lockstep(
         ape: None,
         alignment: "se3",
         scan_times_ms: Vec::new(),
+        scan_cpu_ms: Vec::new(),
         scan_points: Vec::new(),
     };
     for _ in 0..(seconds * 10.0) as usize {
@@ -85,13 +89,23 @@ pub fn fly_lockstep(
             ingest.push_packet(packet).map_err(|e| e.to_string())?;
             while ingest.take_scan(&mut scan) {
                 let started = std::time::Instant::now();
+                let cpu_started = thread_cpu_ns();
                 let result = lio.process_scan(&scan);
+                flight
+                    .scan_cpu_ms
+                    .push((thread_cpu_ns() - cpu_started) as f64 * 1e-6);
                 flight
                     .scan_times_ms
                     .push(started.elapsed().as_secs_f64() * 1e3);
                 flight.scan_points.push(scan.points().len());
                 match result {
                     Ok(e) => {
+                        if let Some(u) = &e.update {
+                            tracing::debug!(
+                                "scan {}: {} points used, {} iterations, {} associations, {} matched",
+                                scan.trace.seq, e.points_used, u.iterations, u.associations, u.matched
+                            );
+                        }
                         let q = e.state.rotation.quaternion();
                         let t = e.time_ns as f64 * 1e-9;
                         flight.estimate.push(TumSample {
@@ -143,4 +157,18 @@ pub fn fly_lockstep(
         }
     }
     Ok(flight)
+}
+
+/// CPU time consumed by the calling thread, ns.
+pub fn thread_cpu_ns() -> u64 {
+    let mut now = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: a valid clock id and a valid out-pointer.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    if rc != 0 {
+        return 0;
+    }
+    now.tv_sec as u64 * 1_000_000_000 + now.tv_nsec as u64
 }

@@ -99,16 +99,17 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             seed,
         } => {
             let kinds = crate::commands::sim::scene_kinds(&scenes)?;
-            println!("| scene | seconds | length m | scans | failed | alignment | APE rmse m | APE max m | rmse / length | points/scan | LIO ms p50 | p99 | max |");
-            println!("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|");
+            println!("| scene | seconds | length m | scans | failed | alignment | APE rmse m | APE max m | rmse / length | points/scan | LIO ms p50 | p99 | max | LIO CPU ms p50 | p99 |");
+            println!("|---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
             for kind in kinds {
                 let f = aeos_bench::lio_flight::fly_lockstep(kind, seconds, rotor_speed, seed)
                     .map_err(|e| anyhow::anyhow!("{}: {e}", kind.name()))?;
                 let (rmse, max) = f.ape.map_or((f64::NAN, f64::NAN), |a| (a.rmse, a.max));
                 let times = aeos_bench::sim_scan::percentiles(f.scan_times_ms.clone());
+                let cpu = aeos_bench::sim_scan::percentiles(f.scan_cpu_ms.clone());
                 let points = f.scan_points.iter().sum::<usize>() / f.scan_points.len().max(1);
                 println!(
-                    "| {} | {seconds:.0} | {:.1} | {} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % | {points} | {:.2} | {:.2} | {:.2} |",
+                    "| {} | {seconds:.0} | {:.1} | {} | {} | {} | {rmse:.3} | {max:.3} | {:.2} % | {points} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
                     f.scene,
                     f.length_m,
                     f.estimate.len(),
@@ -117,7 +118,9 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
                     100.0 * rmse / f.length_m.max(1e-9),
                     times.p50,
                     times.p99,
-                    times.max
+                    times.max,
+                    cpu.p50,
+                    cpu.p99
                 );
             }
             Ok(ExitCode::SUCCESS)

@@ -8,7 +8,7 @@
 //! in time across a scan boundary.
 
 use aeos_types::{
-    scan_flags, LidarPacket, LidarScan, Message, RawLidarPoint, ScanPoint, Trace,
+    scan_flags, LidarPacket, LidarScan, Message, RawLidarPoint, ScanPoint, Stage, Trace,
     PACKET_MAX_POINTS, SCAN_MAX_POINTS, STAGE_COUNT,
 };
 
@@ -45,6 +45,9 @@ struct PendingScan {
     index: u64,
     /// Trace of the first packet that contributed a point (filtered or not).
     first_packet_trace: Trace,
+    /// Source stamp of the newest packet with points in this scan: the scan is complete
+    /// once that packet is in, so latency counts from its publication.
+    last_source_stamp_ns: u64,
     sensor_id: u32,
     flags: u32,
     dropped_nonfinite: u32,
@@ -79,6 +82,7 @@ impl PendingScan {
                 seq: 0,
                 stamps_ns: [0; STAGE_COUNT],
             },
+            last_source_stamp_ns: 0,
             sensor_id: 0,
             flags: 0,
             dropped_nonfinite: 0,
@@ -94,6 +98,7 @@ impl PendingScan {
     fn start(&mut self, index: u64, packet: &LidarPacket) {
         self.index = index;
         self.first_packet_trace = packet.trace;
+        self.last_source_stamp_ns = packet.trace.stamps_ns[Stage::Source as usize];
         self.sensor_id = packet.sensor_id;
         self.flags = 0;
         self.dropped_nonfinite = 0;
@@ -244,6 +249,7 @@ impl ScanAssembler {
             // Less than scan_period_ns, which fits in u32 (validated).
             let offset_ns = (time_ns - index * self.scan_period_ns) as u32;
             self.slots[slot].add(raw, offset_ns, self.filter);
+            self.slots[slot].last_source_stamp_ns = packet.trace.stamps_ns[Stage::Source as usize];
         }
         self.watermark_ns = self.watermark_ns.max(latest_ns);
 
@@ -397,6 +403,7 @@ impl ScanAssembler {
 
         let mut trace = Trace::derived(&scan.first_packet_trace, scan.index);
         trace.origin_time_ns = start_time_ns;
+        trace.stamps_ns[Stage::Source as usize] = scan.last_source_stamp_ns;
         out.trace = trace;
         out.start_time_ns = start_time_ns;
         out.end_time_ns = end_time_ns;
@@ -652,7 +659,7 @@ mod tests {
     }
 
     #[test]
-    fn the_header_carries_the_first_packets_stamps_and_the_tail_is_untouched() {
+    fn the_header_carries_the_last_packets_source_stamp_and_the_tail_is_untouched() {
         let mut ingest = ingest(IngestConfig::default());
         let mut first = packet(305 * MS, &[valid(0), valid(1)]);
         first.trace.seq = 9;
@@ -680,7 +687,7 @@ mod tests {
         assert_eq!(scan.points[SCAN_MAX_POINTS - 1], sentinel);
         assert_eq!(scan.trace.origin_time_ns, 300 * MS);
         assert_eq!(scan.trace.seq, 3);
-        assert_eq!(scan.trace.stamp_of(Stage::Source), Some(123));
+        assert_eq!(scan.trace.stamp_of(Stage::Source), Some(456));
         assert_eq!(scan.trace.stamp_of(Stage::Ingest), None);
         assert_eq!(scan.sensor_id, 3);
 

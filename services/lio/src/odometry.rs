@@ -4,6 +4,8 @@
 
 use std::collections::{HashSet, VecDeque};
 
+use crate::voxel_map::FxBuildHasher;
+
 use aeos_types::{Imu, LidarScan};
 use glam::{DQuat, DVec3};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -95,8 +97,11 @@ pub struct Lio {
     scratch: UpdateScratch,
     deskewed: Vec<DVec3>,
     thinned: Vec<DVec3>,
+    keyed: Vec<(u64, DVec3)>,
     world: Vec<DVec3>,
-    occupied: HashSet<(i64, i64, i64)>,
+    occupied: HashSet<(i64, i64, i64), FxBuildHasher>,
+    /// Where far voxels were last dropped.
+    pruned_at: Option<DVec3>,
 }
 
 impl Lio {
@@ -111,8 +116,13 @@ impl Lio {
             scratch: UpdateScratch::default(),
             deskewed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             thinned: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            keyed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             world: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
-            occupied: HashSet::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            occupied: HashSet::with_capacity_and_hasher(
+                aeos_types::SCAN_MAX_POINTS,
+                FxBuildHasher::default(),
+            ),
+            pruned_at: None,
         }
     }
 
@@ -235,6 +245,7 @@ impl Lio {
             &self.deskewed,
             self.config.scan_voxel_m,
             &mut self.occupied,
+            &mut self.keyed,
             &mut self.thinned,
         );
         let first = self.map.point_count() == 0;
@@ -257,8 +268,15 @@ impl Lio {
         self.world
             .extend(self.thinned.iter().map(|p| pose.transform_point(*p)));
         self.map.insert(&self.world);
-        self.map
-            .remove_far(pose.translation, self.config.map_radius_m);
+        // Dropping far voxels walks the whole map: do it once per tenth of the radius flown.
+        let moved = self
+            .pruned_at
+            .map_or(f64::INFINITY, |at| at.distance(pose.translation));
+        if moved > 0.1 * self.config.map_radius_m {
+            self.map
+                .remove_far(pose.translation, self.config.map_radius_m);
+            self.pruned_at = Some(pose.translation);
+        }
         self.motion.clear();
         let _ = self.motion.push(end, pose);
         Ok(LioEstimate {
@@ -271,25 +289,55 @@ impl Lio {
     }
 }
 
-/// One point per voxel (the first), into `out`.
+/// One point per voxel (the first), into `out`, in Morton order of the voxels: the map
+/// search then meets the voxels it just loaded, and its cost is mostly cache misses.
 fn thin(
     points: &[DVec3],
     voxel: f64,
-    occupied: &mut HashSet<(i64, i64, i64)>,
+    occupied: &mut HashSet<(i64, i64, i64), FxBuildHasher>,
+    keyed: &mut Vec<(u64, DVec3)>,
     out: &mut Vec<DVec3>,
 ) {
     occupied.clear();
-    out.clear();
+    keyed.clear();
+    let inv = 1.0 / voxel;
     for p in points {
         let key = (
-            (p.x / voxel).floor() as i64,
-            (p.y / voxel).floor() as i64,
-            (p.z / voxel).floor() as i64,
+            floor_i64(p.x * inv),
+            floor_i64(p.y * inv),
+            floor_i64(p.z * inv),
         );
         if occupied.insert(key) {
-            out.push(*p);
+            keyed.push((morton_key(key), *p));
         }
     }
+    keyed.sort_unstable_by_key(|(key, _)| *key);
+    out.clear();
+    out.extend(keyed.iter().map(|(_, p)| *p));
+}
+
+/// `v.floor() as i64` without the libm call that baseline x86-64 makes of `floor`.
+#[inline]
+pub(crate) fn floor_i64(v: f64) -> i64 {
+    let t = v as i64;
+    if (t as f64) > v {
+        t - 1
+    } else {
+        t
+    }
+}
+
+/// Bits of the three cell indices (offset to be non-negative, 21 bits each) interleaved.
+fn morton_key(cell: (i64, i64, i64)) -> u64 {
+    let spread = |v: i64| -> u64 {
+        let mut x = (v + (1 << 20)).clamp(0, (1 << 21) - 1) as u64;
+        x = (x | (x << 32)) & 0x1f00000000ffff;
+        x = (x | (x << 16)) & 0x1f0000ff0000ff;
+        x = (x | (x << 8)) & 0x100f00f00f00f00f;
+        x = (x | (x << 4)) & 0x10c30c30c30c30c3;
+        (x | (x << 2)) & 0x1249249249249249
+    };
+    spread(cell.0) | (spread(cell.1) << 1) | (spread(cell.2) << 2)
 }
 
 /// The state's pose as the deskew's transform type.

@@ -21,7 +21,8 @@ use crate::voxel_map::VoxelMap;
 pub struct UpdateConfig {
     /// Neighbours for a plane (default 5).
     pub plane_points: usize,
-    /// Farthest neighbour considered, m (default 1.0).
+    /// Farthest neighbour considered, m (default 0.5: with 0.5 m map voxels the search
+    /// visits at most 27 of them).
     pub max_neighbour_distance: f64,
     /// A neighbour farther than this from its fitted plane makes the plane invalid, m
     /// (default 0.1).
@@ -37,19 +38,26 @@ pub struct UpdateConfig {
     /// Eigenvalues of the 6x6 pose information below this mark a poorly constrained
     /// direction (default 50, in 1/m^2 and 1/rad^2 per sigma^2-scaled point).
     pub degenerate_eigenvalue: f64,
+    /// Points used at most, about; a larger scan is subsampled evenly (default 1500).
+    pub max_points: usize,
+    /// The planes found in one iteration are kept for the next unless its correction was
+    /// larger than this (rad and m, default 0.01): the search dominates the update's cost.
+    pub reassociate_above: f64,
 }
 
 impl Default for UpdateConfig {
     fn default() -> Self {
         Self {
             plane_points: 5,
-            max_neighbour_distance: 1.0,
+            max_neighbour_distance: 0.5,
             plane_thickness: 0.1,
             max_residual: 0.5,
             point_sigma: 0.03,
             max_iterations: 4,
             convergence: 1e-4,
             degenerate_eigenvalue: 50.0,
+            max_points: 1500,
+            reassociate_above: 0.01,
         }
     }
 }
@@ -58,6 +66,8 @@ impl Default for UpdateConfig {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct UpdateReport {
     pub iterations: usize,
+    /// Iterations that searched the map for planes (the others reused the last planes).
+    pub associations: usize,
     pub converged: bool,
     /// Points that found a valid plane in the last iteration.
     pub matched: usize,
@@ -82,6 +92,8 @@ pub enum UpdateError {
 pub struct UpdateScratch {
     neighbours: Vec<(f64, DVec3)>,
     rows: Vec<(SVector<f64, 6>, f64)>,
+    /// (point in the body frame, plane normal, plane offset) of each matched point.
+    planes: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
 }
 
 /// Refines `state` (a prediction with covariance `covariance`) with the scan's points.
@@ -100,6 +112,7 @@ pub fn iterated_update(
     let inv_sigma2 = 1.0 / (config.point_sigma * config.point_sigma);
     let mut report = UpdateReport {
         iterations: 0,
+        associations: 0,
         converged: false,
         matched: 0,
         last_correction: f64::INFINITY,
@@ -107,8 +120,13 @@ pub fn iterated_update(
         weak_directions: [[0.0; 6]; 6],
     };
     let mut information = Covariance::zeros();
+    let share = (config.max_points as f64 / points_in_body.len().max(1) as f64).min(1.0);
     for iteration in 0..config.max_iterations {
-        collect_rows(state, points_in_body, map, config, scratch);
+        if iteration == 0 || report.last_correction > config.reassociate_above {
+            find_planes(state, points_in_body, share, map, config, scratch);
+            report.associations += 1;
+        }
+        collect_rows(state, config, scratch);
         report.iterations = iteration + 1;
         report.matched = scratch.rows.len();
         if scratch.rows.is_empty() {
@@ -158,42 +176,63 @@ pub fn iterated_update(
     Ok(report)
 }
 
-/// One (Jacobian row over the pose, residual) per point with a valid plane.
-fn collect_rows(
+/// The map plane under each of a `share` of the points at the current state. The points
+/// are picked by the golden-ratio sequence, which spreads them evenly over the scan without
+/// the aliasing a fixed stride has on points in a regular order.
+fn find_planes(
     state: &NavState,
     points_in_body: &[DVec3],
+    share: f64,
     map: &VoxelMap,
     config: &UpdateConfig,
     scratch: &mut UpdateScratch,
 ) {
-    scratch.rows.clear();
+    scratch.planes.clear();
+    // The query's voxel and its face neighbours hold every point within one voxel size
+    // along the axes; a wider search (a large initial error) needs the exact one.
+    let nearby_search = config.max_neighbour_distance <= map.config().voxel_size;
     let rotation = state.rotation.to_rotation_matrix().into_inner();
-    for p in points_in_body {
+    const GOLDEN: f64 = 0.618_033_988_749_894_8;
+    let picked = points_in_body
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| share >= 1.0 || (*i as f64 * GOLDEN).fract() < share)
+        .map(|(_, p)| p);
+    for p in picked {
         let p_b = Vector3::new(p.x, p.y, p.z);
         let p_w = rotation * p_b + state.position;
-        map.knn(
-            DVec3::new(p_w.x, p_w.y, p_w.z),
-            config.plane_points,
-            config.max_neighbour_distance,
-            &mut scratch.neighbours,
-        );
+        let query = DVec3::new(p_w.x, p_w.y, p_w.z);
+        if nearby_search {
+            map.knn_nearby(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);
+        } else {
+            map.knn(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);
+        }
         if scratch.neighbours.len() < config.plane_points {
             continue;
         }
-        let Some((normal, d)) = fit_plane(&scratch.neighbours, config.plane_thickness) else {
-            continue;
-        };
+        if let Some((normal, d)) = fit_plane(&scratch.neighbours, config.plane_thickness) {
+            scratch.planes.push((p_b, normal, d));
+        }
+    }
+}
+
+/// One (Jacobian row over the pose, residual) per matched point that is not an outlier.
+fn collect_rows(state: &NavState, config: &UpdateConfig, scratch: &mut UpdateScratch) {
+    scratch.rows.clear();
+    let rotation = state.rotation.to_rotation_matrix().into_inner();
+    for (p_b, normal, d) in &scratch.planes {
+        let p_w = rotation * p_b + state.position;
         let residual = normal.dot(&p_w) + d;
         // Farther points may miss by more for the same angular error.
         let range = p_b.norm().max(1.0);
         if residual.abs() > config.max_residual || 1.0 - 0.9 * residual.abs() / range.sqrt() < 0.9 {
             continue;
         }
-        let d_rotation = -(normal.transpose() * rotation * skew(&p_b));
+        let d_rotation = -(normal.transpose() * rotation * skew(p_b));
         let mut row = SVector::<f64, 6>::zeros();
         row.fixed_rows_mut::<3>(0)
             .copy_from(&d_rotation.transpose());
-        row.fixed_rows_mut::<3>(3).copy_from(&normal);
+        row.fixed_rows_mut::<3>(3).copy_from(normal);
         scratch.rows.push((row, residual));
     }
 }
@@ -211,20 +250,47 @@ pub fn fit_plane(points: &[(f64, DVec3)], thickness: f64) -> Option<(Vector3<f64
         let q = Vector3::new(p.x, p.y, p.z) - mean;
         scatter += q * q.transpose();
     }
-    let eigen = SymmetricEigen::new(scatter);
-    let mut order = [0usize, 1, 2];
-    order.sort_by(|&a, &b| eigen.eigenvalues[a].total_cmp(&eigen.eigenvalues[b]));
-    let (smallest, middle) = (eigen.eigenvalues[order[0]], eigen.eigenvalues[order[1]]);
+    let (smallest, middle, normal) = smallest_eigen(&scatter)?;
     // Spread across the plane: at least about 2 cm in its second direction.
     if middle < 10.0 * smallest.max(0.0) || middle < n * 0.02 * 0.02 {
         return None;
     }
-    let normal = eigen.eigenvectors.column(order[0]).into_owned();
     let d = -normal.dot(&mean);
     let flat = points
         .iter()
         .all(|(_, p)| (normal.dot(&Vector3::new(p.x, p.y, p.z)) + d).abs() <= thickness);
     flat.then_some((normal, d))
+}
+
+/// The smallest and middle eigenvalues of a symmetric 3x3 matrix and the unit eigenvector
+/// of the smallest, in closed form (the trigonometric solution of the characteristic cubic;
+/// an iterative solver costs more than the rest of the plane fit). None when the two
+/// smallest eigenvalues coincide, so that the eigenvector is not defined.
+pub fn smallest_eigen(a: &Matrix3<f64>) -> Option<(f64, f64, Vector3<f64>)> {
+    let q = a.trace() / 3.0;
+    let p1 = a[(0, 1)].powi(2) + a[(0, 2)].powi(2) + a[(1, 2)].powi(2);
+    let p2 = (a[(0, 0)] - q).powi(2) + (a[(1, 1)] - q).powi(2) + (a[(2, 2)] - q).powi(2) + 2.0 * p1;
+    let p = (p2 / 6.0).sqrt();
+    if !(p > 1e-300) {
+        return None;
+    }
+    let b = (a - Matrix3::identity() * q) / p;
+    let r = (b.determinant() / 2.0).clamp(-1.0, 1.0);
+    let phi = r.acos() / 3.0;
+    let largest = q + 2.0 * p * phi.cos();
+    let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
+    let middle = 3.0 * q - largest - smallest;
+    let m = a - Matrix3::identity() * smallest;
+    let (r0, r1, r2) = (m.row(0).transpose(), m.row(1).transpose(), m.row(2).transpose());
+    let candidates = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
+    let best = candidates
+        .iter()
+        .max_by(|x, y| x.norm_squared().total_cmp(&y.norm_squared()))?;
+    let norm = best.norm();
+    if !(norm > 1e-12 * m.norm_squared().max(1e-300)) {
+        return None;
+    }
+    Some((smallest, middle, best / norm))
 }
 
 /// Unit eigenvectors of the pose information whose eigenvalue is below `threshold`.
@@ -266,4 +332,36 @@ pub fn boxminus(a: &NavState, b: &NavState) -> SVector<f64, 15> {
     dx.fixed_rows_mut::<3>(block::ACCEL_BIAS)
         .copy_from(&(a.accel_bias - b.accel_bias));
     dx
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn closed_form_eigen_matches_the_iterative_solver() {
+        let mut seed = 7u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for _ in 0..1000 {
+            let g = Matrix3::from_fn(|_, _| next());
+            // Scatter-like: positive semidefinite, often with one small eigenvalue.
+            let spread = Vector3::new(1.0, 0.5 + next(), 1e-4 * next().abs());
+            let a = g * Matrix3::from_diagonal(&spread) * g.transpose();
+            let eigen = SymmetricEigen::new(a);
+            let mut values: Vec<(f64, usize)> =
+                (0..3).map(|i| (eigen.eigenvalues[i], i)).collect();
+            values.sort_by(|x, y| x.0.total_cmp(&y.0));
+            let (smallest, middle, normal) = smallest_eigen(&a).expect("distinct eigenvalues");
+            let scale = values[2].0.abs().max(1e-12);
+            assert!((smallest - values[0].0).abs() < 1e-9 * scale, "{smallest} vs {values:?}");
+            assert!((middle - values[1].0).abs() < 1e-9 * scale, "{middle} vs {values:?}");
+            let reference = eigen.eigenvectors.column(values[0].1).into_owned();
+            assert!(normal.dot(&reference).abs() > 1.0 - 1e-6, "{normal} vs {reference}");
+        }
+    }
 }

@@ -47,7 +47,7 @@ impl Default for VoxelMapConfig {
 
 /// FxHash-style hasher (rotate, xor, multiply) for small integer keys.
 #[derive(Default, Clone, Copy)]
-struct FxHasher {
+pub struct FxHasher {
     hash: u64,
 }
 
@@ -82,6 +82,10 @@ impl Hasher for FxHasher {
         self.add(i);
     }
     #[inline]
+    fn write_i64(&mut self, i: i64) {
+        self.add(i as u64);
+    }
+    #[inline]
     fn write_usize(&mut self, i: usize) {
         self.add(i as u64);
     }
@@ -91,7 +95,8 @@ impl Hasher for FxHasher {
     }
 }
 
-type FxBuildHasher = BuildHasherDefault<FxHasher>;
+/// The map's fast hasher for small integer keys, also for other voxel grids.
+pub type FxBuildHasher = BuildHasherDefault<FxHasher>;
 
 /// Integer voxel index.
 type VoxelKey = (i32, i32, i32);
@@ -154,7 +159,14 @@ impl VoxelMap {
     #[inline]
     fn coord(&self, v: f64) -> i32 {
         // `as` saturates, and floor is monotone, so range queries stay consistent.
-        (v * self.inv_voxel_size).floor() as i32
+        let scaled = v * self.inv_voxel_size;
+        // `as` saturates; baseline x86-64 has no floor instruction, so round by hand.
+        let t = scaled as i32;
+        if (t as f64) > scaled {
+            t.saturating_sub(1)
+        } else {
+            t
+        }
     }
 
     #[inline]
@@ -324,6 +336,39 @@ impl VoxelMap {
                         push_candidates(&v.points, query, k, max_d2, out);
                     }
                 }
+            }
+        }
+    }
+
+    /// Approximate k-nearest search in the query's voxel and its six face neighbours only
+    /// (iVox's "nearby-7"): what the update's plane fit uses, since a 27- or 125-voxel
+    /// exact search costs several times more in hash lookups and cache misses. Results are
+    /// sorted like [`VoxelMap::knn`]'s and are a subset of what it would visit.
+    pub fn knn_nearby(
+        &self,
+        query: DVec3,
+        k: usize,
+        max_distance: f64,
+        out: &mut Vec<(f64, DVec3)>,
+    ) {
+        out.clear();
+        if k == 0 || !query.is_finite() || !(max_distance >= 0.0) {
+            return;
+        }
+        let max_d2 = max_distance * max_distance;
+        let (x, y, z) = self.key_of(query);
+        let nearby = [
+            (x, y, z),
+            (x - 1, y, z),
+            (x + 1, y, z),
+            (x, y - 1, z),
+            (x, y + 1, z),
+            (x, y, z - 1),
+            (x, y, z + 1),
+        ];
+        for key in nearby {
+            if let Some(v) = self.voxels.get(&key) {
+                push_candidates(&v.points, query, k, max_d2, out);
             }
         }
     }

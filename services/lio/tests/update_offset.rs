@@ -77,9 +77,11 @@ fn a_single_update_removes_a_known_offset() {
     state.position += Vector3::new(0.3, -0.2, 0.15);
     state.rotation *= UnitQuaternion::from_euler_angles(0.0, 0.0, 2f64.to_radians());
     let mut covariance = loose_prior();
+    // A 0.4 m error is far more than one IMU-predicted scan makes: search 1 m around.
     let config = UpdateConfig {
         max_iterations: 10,
         convergence: 1e-7,
+        max_neighbour_distance: 1.0,
         ..UpdateConfig::default()
     };
     let report = iterated_update(
