@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 
 /// The whole onboard configuration. Every section and field is optional; what is left out
 /// takes the documented default.
-#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OnboardConfig {
     pub supervisor: SupervisorConfig,
@@ -16,7 +16,19 @@ pub struct OnboardConfig {
     pub services: Vec<ServiceEntry>,
     pub ingest: IngestConfig,
     pub lio: aeos_lio::settings::LioSettings,
+    pub panorama: aeos_panorama::PanoramaConfig,
+    pub uncertainty: aeos_uncertainty::UncertaintyConfig,
+    pub controller: aeos_controller::ControllerConfig,
     pub sim: crate::services::sim::SimServiceConfig,
+}
+
+/// The uncertainty stage's view of the sensor named in `[lio] sensor`.
+pub fn sensor_fov(name: &str) -> anyhow::Result<aeos_uncertainty::SensorFov> {
+    match name {
+        "mid360-tilted" => Ok(aeos_uncertainty::SensorFov::mid360_tilted()),
+        "narrow70" => Ok(aeos_uncertainty::SensorFov::narrow70()),
+        other => anyhow::bail!("unknown sensor {other:?} (known: mid360-tilted, narrow70)"),
+    }
 }
 
 /// How `aeos up` keeps its services running.

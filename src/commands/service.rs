@@ -21,6 +21,12 @@ pub enum ServiceName {
     Ingest,
     /// Scans and IMU -> odometry (pose, velocity, 6x6 covariance) and the registered scan.
     Lio,
+    /// Registered scans and odometry -> panoramic depth maps around the body.
+    Panorama,
+    /// Panoramas -> pose uncertainty over rotor angles.
+    Uncertainty,
+    /// Uncertainty, panorama and odometry -> rotor speed commands.
+    Controller,
     /// The simulator in real time: publishes sensor/* and sim/ground_truth, obeys control/motor.
     Sim,
 }
@@ -31,6 +37,12 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     match args.name {
         ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
         ServiceName::Lio => crate::services::lio::run(&bus, config.lio.to_config()?)?,
+        ServiceName::Panorama => crate::services::panorama::run(&bus, config.panorama)?,
+        ServiceName::Uncertainty => {
+            let fov = crate::onboard_config::sensor_fov(&config.lio.sensor)?;
+            crate::services::uncertainty::run(&bus, config.uncertainty, fov)?
+        }
+        ServiceName::Controller => crate::services::controller::run(&bus, config.controller)?,
         ServiceName::Sim => crate::services::sim::run(&bus, config.sim)?,
     }
     Ok(ExitCode::SUCCESS)
@@ -40,6 +52,9 @@ fn service_node_name(name: ServiceName) -> &'static str {
     match name {
         ServiceName::Ingest => "ingest",
         ServiceName::Lio => "lio",
+        ServiceName::Panorama => "panorama",
+        ServiceName::Uncertainty => "uncertainty",
+        ServiceName::Controller => "controller",
         ServiceName::Sim => "sim",
     }
 }

@@ -21,7 +21,7 @@ pub enum Inference {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllerConfig {
-    /// Default "aeos".
+    /// Default "mpc": the policy that needs no trained weights (aeos and nn-only do).
     pub policy: Policy,
     /// Run while an input the policy needs has not arrived; one of fixed-slow, fixed-fast,
     /// random. Default "fixed-fast": full coverage of the scene until the uncertainty
@@ -45,7 +45,7 @@ pub struct ControllerConfig {
 impl Default for ControllerConfig {
     fn default() -> Self {
         Self {
-            policy: Policy::Aeos,
+            policy: Policy::Mpc,
             fallback_policy: Policy::FixedFast,
             slow_speed: 1.0,
             fast_speed: 8.0,

@@ -149,6 +149,7 @@ fn compact_and_f32_inference_agree_on_the_command() {
     let mut commands = Vec::new();
     for inference in [Inference::Compact, Inference::F32] {
         let config = ControllerConfig {
+            policy: Policy::Aeos,
             inference,
             ..ControllerConfig::default()
         };

@@ -1,0 +1,135 @@
+//! Settings of the uncertainty sampler (TOML, every field optional).
+
+use std::f64::consts::TAU;
+
+use aeos_types::UNCERTAINTY_MAX_SAMPLES;
+use serde::Deserialize;
+
+use crate::error::UncertaintyError;
+
+/// `U(theta_s) = tr((Lambda / residual_sigma^2 + regularisation I + Sigma_prior^-1)^-1)` at
+/// `theta_s = theta_0 + s delta_theta`, `s < samples`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct UncertaintyConfig {
+    /// Spacing of the candidate rotor angles, rad (default 5 deg = 0.0873 rad, five
+    /// panorama columns).
+    pub delta_theta: f64,
+    /// Candidate angles, 1 to 360, spanning at most one turn (default 72: a full turn).
+    pub samples: u32,
+    /// One-sigma point-to-plane residual, m: `Lambda` is weighted by `1 / residual_sigma^2`
+    /// so that it adds to the odometry's prior information in the same units (default
+    /// 0.03, the LIO update's point sigma). Without a prior it only scales U.
+    pub residual_sigma: f64,
+    /// Information added to every pose direction, 1/rad^2 and 1/m^2: a prior of 1 rad and
+    /// 1 m standard deviation at the default 1.0. It keeps directions that no plane
+    /// constrains finite: such a direction adds `1 / regularisation` to U, and an angle
+    /// that sees nothing (with no prior) has U = 6 / regularisation. One pixel of a wall
+    /// at 3 m gives ~1100 (default sigma), so real constraints are never masked.
+    pub regularisation: f64,
+}
+
+impl Default for UncertaintyConfig {
+    fn default() -> Self {
+        Self {
+            delta_theta: 5f64.to_radians(),
+            samples: 72,
+            residual_sigma: 0.03,
+            regularisation: 1.0,
+        }
+    }
+}
+
+impl UncertaintyConfig {
+    pub fn validate(&self) -> Result<(), UncertaintyError> {
+        if !(self.delta_theta.is_finite() && self.delta_theta > 0.0 && self.delta_theta <= TAU) {
+            return Err(UncertaintyError::InvalidDeltaTheta(self.delta_theta));
+        }
+        if self.samples == 0 || self.samples as usize > UNCERTAINTY_MAX_SAMPLES {
+            return Err(UncertaintyError::InvalidSampleCount {
+                requested: self.samples,
+                max: UNCERTAINTY_MAX_SAMPLES,
+            });
+        }
+        // The last sample sits (samples - 1) steps on; one step more closes the turn.
+        if self.samples as f64 * self.delta_theta > TAU * (1.0 + 1e-9) {
+            return Err(UncertaintyError::MoreThanOneTurn {
+                samples: self.samples,
+                delta_theta: self.delta_theta,
+            });
+        }
+        if !(self.residual_sigma.is_finite() && self.residual_sigma > 0.0) {
+            return Err(UncertaintyError::InvalidResidualSigma(self.residual_sigma));
+        }
+        if !(self.regularisation.is_finite() && self.regularisation > 0.0) {
+            return Err(UncertaintyError::InvalidRegularisation(self.regularisation));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_toml_overrides_fields() {
+        assert_eq!(UncertaintyConfig::default().validate(), Ok(()));
+        let config: UncertaintyConfig =
+            toml::from_str("samples = 36\ndelta_theta = 0.17453292519943295").unwrap();
+        assert_eq!(config.samples, 36);
+        assert_eq!(config.regularisation, 1.0);
+        assert_eq!(config.validate(), Ok(()));
+        assert!(toml::from_str::<UncertaintyConfig>("sample = 36").is_err());
+    }
+
+    #[test]
+    fn bad_settings_are_named() {
+        let with = |f: fn(&mut UncertaintyConfig)| {
+            let mut config = UncertaintyConfig::default();
+            f(&mut config);
+            config.validate()
+        };
+        assert_eq!(
+            with(|c| c.delta_theta = f64::NAN)
+                .map_err(|e| matches!(e, UncertaintyError::InvalidDeltaTheta(_))),
+            Err(true)
+        );
+        assert_eq!(
+            with(|c| c.delta_theta = -0.1),
+            Err(UncertaintyError::InvalidDeltaTheta(-0.1))
+        );
+        assert_eq!(
+            with(|c| c.samples = 361),
+            Err(UncertaintyError::InvalidSampleCount {
+                requested: 361,
+                max: 360
+            })
+        );
+        assert_eq!(
+            with(|c| c.samples = 0),
+            Err(UncertaintyError::InvalidSampleCount {
+                requested: 0,
+                max: 360
+            })
+        );
+        assert!(matches!(
+            with(|c| c.samples = 73),
+            Err(UncertaintyError::MoreThanOneTurn { samples: 73, .. })
+        ));
+        assert_eq!(
+            with(|c| c.regularisation = 0.0),
+            Err(UncertaintyError::InvalidRegularisation(0.0))
+        );
+        assert_eq!(
+            with(|c| c.residual_sigma = f64::INFINITY),
+            Err(UncertaintyError::InvalidResidualSigma(f64::INFINITY))
+        );
+        let one_degree = UncertaintyConfig {
+            delta_theta: 1f64.to_radians(),
+            samples: 360,
+            ..UncertaintyConfig::default()
+        };
+        assert_eq!(one_degree.validate(), Ok(()));
+    }
+}

@@ -1,0 +1,130 @@
+//! The point-to-plane information `J J^T` of one constraint, packed as the 21 entries of
+//! the upper triangle plus a count of constraints.
+//!
+//! `J = [ p x n ; n ]` is the Jacobian of the residual `n . (R p + t)` with respect to a
+//! rotation error (on the right) and a translation. The panorama gives `p` and `n` in the
+//! body frame, which makes the translation block body-frame too; the odometry's translation
+//! error is in the world frame, `J_world = diag(I, R_world_from_body) J_body`. That change
+//! of frame is orthogonal, so `tr(Lambda^-1)` is the same in both (only a prior must be
+//! brought into the body frame, see `prior`).
+
+use glam::DVec3;
+use nalgebra::Matrix6;
+
+/// Entries of a symmetric 6x6 matrix's upper triangle.
+pub const PACKED_ENTRIES: usize = 21;
+/// Packed entries plus the constraint count.
+pub const CHANNELS: usize = PACKED_ENTRIES + 1;
+/// Index of the constraint count in a packed accumulator.
+pub const COUNT: usize = PACKED_ENTRIES;
+
+/// `(row, column)` of each packed entry, row-major upper triangle.
+const PACKED_INDEX: [(usize, usize); PACKED_ENTRIES] = {
+    let mut index = [(0, 0); PACKED_ENTRIES];
+    let mut k = 0;
+    let mut i = 0;
+    while i < 6 {
+        let mut j = i;
+        while j < 6 {
+            index[k] = (i, j);
+            k += 1;
+            j += 1;
+        }
+        i += 1;
+    }
+    index
+};
+
+/// `J = [ p x n ; n ]` for a point and its unit normal in the body frame.
+#[inline]
+pub fn point_to_plane_jacobian(point_in_body: DVec3, normal_in_body: DVec3) -> [f64; 6] {
+    let moment = point_in_body.cross(normal_in_body);
+    [
+        moment.x,
+        moment.y,
+        moment.z,
+        normal_in_body.x,
+        normal_in_body.y,
+        normal_in_body.z,
+    ]
+}
+
+/// Adds `J J^T` and one to the count.
+#[inline(always)]
+pub fn add_outer_product(jacobian: &[f64; 6], packed: &mut [f64; CHANNELS]) {
+    // Spelled out in `PACKED_INDEX` order: a loop over the index table is not unrolled and
+    // costs half the prefix-sum build.
+    let [a, b, c, d, e, f] = *jacobian;
+    #[rustfmt::skip]
+    let products: [f64; CHANNELS] = [
+        a * a, a * b, a * c, a * d, a * e, a * f,
+        b * b, b * c, b * d, b * e, b * f,
+        c * c, c * d, c * e, c * f,
+        d * d, d * e, d * f,
+        e * e, e * f,
+        f * f,
+        1.0,
+    ];
+    for k in 0..CHANNELS {
+        packed[k] += products[k];
+    }
+}
+
+/// The symmetric matrix of a packed accumulator (the count is dropped).
+pub fn unpack(packed: &[f64; CHANNELS]) -> Matrix6<f64> {
+    let mut matrix = Matrix6::zeros();
+    for (k, &(i, j)) in PACKED_INDEX.iter().enumerate() {
+        matrix[(i, j)] = packed[k];
+        matrix[(j, i)] = packed[k];
+    }
+    matrix
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Vector6;
+
+    #[test]
+    fn spelled_out_products_follow_the_index_table() {
+        let jacobian = [2.0, 3.0, 5.0, 7.0, 11.0, 13.0];
+        let mut packed = [0.0; CHANNELS];
+        add_outer_product(&jacobian, &mut packed);
+        for (k, &(i, j)) in PACKED_INDEX.iter().enumerate() {
+            assert_eq!(packed[k], jacobian[i] * jacobian[j], "entry {k} ({i}, {j})");
+        }
+    }
+
+    #[test]
+    fn packed_outer_product_unpacks_to_j_j_transpose() {
+        let p = DVec3::new(1.0, -2.0, 3.5);
+        let n = DVec3::new(0.2, 0.3, -0.9).normalize();
+        let jacobian = point_to_plane_jacobian(p, n);
+        let mut packed = [0.0; CHANNELS];
+        add_outer_product(&jacobian, &mut packed);
+        add_outer_product(&jacobian, &mut packed);
+        let j = Vector6::from_column_slice(&jacobian);
+        assert!((unpack(&packed) - 2.0 * j * j.transpose()).norm() < 1e-12);
+        assert_eq!(packed[COUNT], 2.0);
+    }
+
+    #[test]
+    fn jacobian_is_the_residual_derivative() {
+        // r(phi, t) = n . (Exp(phi) p + t); finite differences at zero.
+        let p = DVec3::new(2.0, 1.0, -0.5);
+        let n = DVec3::new(0.3, -0.4, 0.5).normalize();
+        let jacobian = point_to_plane_jacobian(p, n);
+        let h = 1e-6;
+        let axes = [DVec3::X, DVec3::Y, DVec3::Z];
+        for (k, axis) in axes.iter().enumerate() {
+            let rotated = glam::DQuat::from_scaled_axis(*axis * h) * p;
+            let d_rotation = (n.dot(rotated) - n.dot(p)) / h;
+            assert!((d_rotation - jacobian[k]).abs() < 1e-5, "rotation {k}");
+            let d_translation = (n.dot(p + *axis * h) - n.dot(p)) / h;
+            assert!(
+                (d_translation - jacobian[3 + k]).abs() < 1e-5,
+                "translation {k}"
+            );
+        }
+    }
+}

@@ -1,0 +1,96 @@
+//! The cyclic prefix sum of the packed information along one panorama row.
+//!
+//! Entry `u` holds the sum over the row's columns `0..u`, so the information of any cyclic
+//! run of columns is one or two differences, whatever the rotor angle. The sampler fills
+//! one row and reads it for every sample angle before moving on, so the 63 KB row stays in
+//! cache (a whole-panorama table would be 7.5 MB, read back from memory).
+
+use aeos_types::Panorama;
+
+use crate::fov::SensorFov;
+use crate::grid::{PixelDirections, WIDTH};
+use crate::information::{add_outer_product, point_to_plane_jacobian, CHANNELS};
+use crate::mask::ColumnRun;
+use crate::pixel::{classify_pixel, PixelCounts, PixelSample};
+
+/// The prefix sum of one row.
+#[derive(Debug, Clone)]
+pub struct RowPrefixSum {
+    sums: Box<[[f64; CHANNELS]; WIDTH + 1]>,
+}
+
+impl RowPrefixSum {
+    pub fn new() -> Self {
+        Self {
+            sums: Box::new([[0.0; CHANNELS]; WIDTH + 1]),
+        }
+    }
+
+    /// Fills the sum from row `v` of `panorama` and counts its pixels into `counts`.
+    pub fn fill(
+        &mut self,
+        panorama: &Panorama,
+        v: usize,
+        directions: &PixelDirections,
+        fov: &SensorFov,
+        counts: &mut PixelCounts,
+    ) {
+        let mut running = [0.0; CHANNELS];
+        copy_channels(&running, &mut self.sums[0]);
+        for u in 0..WIDTH {
+            let pixel = v * WIDTH + u;
+            let sample = classify_pixel(
+                panorama.depth_hi[pixel],
+                panorama.normal_hi[pixel],
+                directions.direction_in_body(u, v),
+                fov.min_range,
+                fov.max_range,
+            );
+            counts.count(&sample);
+            if let PixelSample::Constraint {
+                point_in_body,
+                normal_in_body,
+            } = sample
+            {
+                let jacobian = point_to_plane_jacobian(point_in_body, normal_in_body);
+                add_outer_product(&jacobian, &mut running);
+            }
+            copy_channels(&running, &mut self.sums[u + 1]);
+        }
+    }
+
+    /// Adds the information of `run` shifted by `shift` columns (`< WIDTH`).
+    #[inline]
+    pub fn add_run(&self, run: ColumnRun, shift: usize, sum: &mut [f64; CHANNELS]) {
+        let low = (run.start + shift) % WIDTH;
+        let high = low + run.len;
+        if high <= WIDTH {
+            let (end, begin) = (&self.sums[high], &self.sums[low]);
+            for k in 0..CHANNELS {
+                sum[k] += end[k] - begin[k];
+            }
+        } else {
+            let (total, begin, wrapped) =
+                (&self.sums[WIDTH], &self.sums[low], &self.sums[high - WIDTH]);
+            for k in 0..CHANNELS {
+                sum[k] += total[k] - begin[k] + wrapped[k];
+            }
+        }
+    }
+}
+
+impl Default for RowPrefixSum {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+/// Element by element: a plain array assignment of this size becomes a `memcpy` call,
+/// which cost a quarter of the fill.
+#[allow(clippy::manual_memcpy)]
+#[inline(always)]
+fn copy_channels(from: &[f64; CHANNELS], to: &mut [f64; CHANNELS]) {
+    for k in 0..CHANNELS {
+        to[k] = from[k];
+    }
+}
