@@ -80,6 +80,9 @@ pub struct ApeResult {
     pub max: f64,
     /// Sum of squared errors.
     pub sse: f64,
+    /// Per pair: (reference index, estimate index, aligned estimate position, error m).
+    #[serde(skip)]
+    pub per_pair: Vec<(usize, usize, DVec3, f64)>,
 }
 
 /// Why APE could not be computed.
@@ -386,6 +389,12 @@ pub fn ape(
         min: stats.min,
         max: stats.max,
         sse: stats.sse,
+        per_pair: pairs
+            .iter()
+            .zip(&est_positions)
+            .zip(&errors)
+            .map(|((&(r, e), p), err)| (r, e, *p, *err))
+            .collect(),
     })
 }
 
@@ -659,4 +668,34 @@ mod tests {
             Err(ApeError::Empty("reference"))
         );
     }
+}
+
+/// SE(3)-aligned APE as evo computes it; a straight flight, for which Umeyama is
+/// ill-conditioned, is aligned by its first pose instead (evo's `--align_origin`). Returns
+/// the result and which alignment was used ("se3", "origin", or "none" without poses).
+pub fn ape_se3_or_origin(
+    reference: &[TumSample],
+    estimate: &[TumSample],
+) -> (Option<ApeResult>, &'static str) {
+    if let Ok(r) = ape(reference, estimate, Alignment::Se3, 0.01, 0.0) {
+        return (Some(r), "se3");
+    }
+    let (Some(r0), Some(e0)) = (reference.first(), estimate.first()) else {
+        return (None, "none");
+    };
+    // world_from_estimate = reference0 * estimate0^-1
+    let rotation = r0.orientation * e0.orientation.inverse();
+    let translation = r0.position - rotation * e0.position;
+    let aligned: Vec<TumSample> = estimate
+        .iter()
+        .map(|s| TumSample {
+            time_s: s.time_s,
+            position: rotation * s.position + translation,
+            orientation: rotation * s.orientation,
+        })
+        .collect();
+    (
+        ape(reference, &aligned, Alignment::None, 0.01, 0.0).ok(),
+        "origin",
+    )
 }

@@ -11,7 +11,7 @@ use aeos_sim::{Sim, SimConfig};
 use aeos_types::{Encoder, Imu, LidarScan};
 use glam::{DQuat, DVec3};
 
-use crate::ape::{ape, Alignment, ApeResult};
+use crate::ape::{ape_se3_or_origin, ApeResult};
 
 const START: u64 = 1_000_000_000_000;
 
@@ -137,25 +137,9 @@ pub fn fly_lockstep(
         .windows(2)
         .map(|w| (w[1].position - w[0].position).length())
         .sum();
-    flight.ape = ape(&flight.truth, &flight.estimate, Alignment::Se3, 0.01, 0.0).ok();
-    if flight.ape.is_none() {
-        if let (Some(t0), Some(e0)) = (flight.truth.first(), flight.estimate.first()) {
-            // world_from_estimate = truth0 * estimate0^-1
-            let rotation = t0.orientation * e0.orientation.inverse();
-            let translation = t0.position - rotation * e0.position;
-            let aligned: Vec<TumSample> = flight
-                .estimate
-                .iter()
-                .map(|s| TumSample {
-                    time_s: s.time_s,
-                    position: rotation * s.position + translation,
-                    orientation: rotation * s.orientation,
-                })
-                .collect();
-            flight.ape = ape(&flight.truth, &aligned, Alignment::None, 0.01, 0.0).ok();
-            flight.alignment = "origin";
-        }
-    }
+    let (result, alignment) = ape_se3_or_origin(&flight.truth, &flight.estimate);
+    flight.ape = result;
+    flight.alignment = alignment;
     Ok(flight)
 }
 

@@ -4,7 +4,8 @@ use aeos_ingest::{Ingest, IngestConfig, IngestError};
 use aeos_lio::odometry::{Lio, LioConfig, LioError, LioEstimate};
 use aeos_lio::wire::{write_odometry, write_registered};
 use aeos_types::{
-    Encoder, Imu, LidarPacket, LidarScan, Odometry, RawEncoder, RawImu, RegisteredScan, Trace,
+    Encoder, Imu, LidarPacket, LidarScan, Odometry, RawEncoder, RawImu, RegisteredScan, Stage,
+    Trace,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -33,6 +34,12 @@ pub struct OdometryChain {
     registered: Box<RegisteredScan>,
     estimate: Option<LioEstimate>,
     emitted: u64,
+    clock: fn() -> u64,
+}
+
+/// No wall clock: stages' stamps stay 0, so that runs compare byte for byte.
+fn no_clock() -> u64 {
+    0
 }
 
 impl OdometryChain {
@@ -47,7 +54,15 @@ impl OdometryChain {
             registered: bytemuck::zeroed_box(),
             estimate: None,
             emitted: 0,
+            clock: no_clock,
         })
+    }
+
+    /// Stamps the ingest and LIO stages of each scan's messages with `clock` (a monotonic
+    /// clock in ns) as they finish, the way the services do.
+    pub fn with_clock(mut self, clock: fn() -> u64) -> Self {
+        self.clock = clock;
+        self
     }
 
     pub fn lio(&self) -> &Lio {
@@ -86,6 +101,10 @@ impl OdometryChain {
 
     fn take_scans(&mut self, mut on_scan: impl FnMut(OdometryOutput<'_>)) {
         while self.ingest.take_scan(&mut self.scan) {
+            let ingest_done = (self.clock)();
+            if ingest_done != 0 {
+                self.scan.trace.stamp(Stage::Ingest, ingest_done);
+            }
             match self.lio.process_scan(&self.scan) {
                 Ok(estimate) => {
                     write_registered(
@@ -97,6 +116,11 @@ impl OdometryChain {
                     write_odometry(&estimate, &mut self.odometry);
                     self.odometry.trace = Trace::derived(&self.scan.trace, self.emitted);
                     self.emitted += 1;
+                    let lio_done = (self.clock)();
+                    if lio_done != 0 {
+                        self.registered.trace.stamp(Stage::Lio, lio_done);
+                        self.odometry.trace.stamp(Stage::Lio, lio_done);
+                    }
                     let estimate = &*self.estimate.insert(estimate);
                     on_scan(OdometryOutput {
                         scan: &self.scan,

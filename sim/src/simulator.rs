@@ -246,7 +246,9 @@ impl Sim {
 
     fn synthesise_imu(&mut self, end: u64, out: &mut SensorFrame) -> Result<(), SimError> {
         let period = (1e9 / self.config.imu_rate_hz) as u64;
-        while self.next_imu_ns < end {
+        // The sample at the frame's end belongs to it, so that a scan's consumers have
+        // IMU and encoder coverage of the whole scan as soon as its frame is out.
+        while self.next_imu_ns <= end {
             let t = self.next_imu_ns;
             let state = self.trajectory.state_at(t);
             if !state.pose.is_finite() {
@@ -272,7 +274,7 @@ impl Sim {
 
     fn synthesise_encoder(&mut self, end: u64, out: &mut SensorFrame) {
         let period = (1e9 / self.config.encoder_rate_hz) as u64;
-        while self.next_encoder_ns < end {
+        while self.next_encoder_ns <= end {
             let t = self.next_encoder_ns;
             let mut m: RawEncoder = bytemuck::Zeroable::zeroed();
             m.trace.seq = self.sequences[2];

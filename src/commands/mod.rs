@@ -2,6 +2,7 @@
 
 mod ape;
 mod bench;
+mod fly;
 mod lio;
 mod log;
 mod record;
@@ -16,6 +17,8 @@ use clap::Subcommand;
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
+    /// Fly a closed-loop simulated flight with a scanning policy; report APE and latency.
+    Fly(fly::FlyArgs),
     /// Start the onboard services and keep them running (restart on crash, stop on Ctrl-C).
     Up(up::UpArgs),
     /// Run one pipeline stage as its own process.
@@ -41,6 +44,7 @@ pub enum Command {
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
     match command {
+        Command::Fly(args) => fly::run(args),
         Command::Up(args) => up::run(args),
         Command::Service(args) => service::run(args),
         Command::Record(args) => record::run(args),

@@ -2,7 +2,7 @@
 //! with backoff, prints a status line per service, and stops them all on Ctrl-C.
 
 mod child;
-mod status_table;
+pub mod status_table;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -13,12 +13,30 @@ use aeos_types::ServiceStatus;
 
 use crate::onboard_config::OnboardConfig;
 use child::SupervisedChild;
-use status_table::StatusTable;
+pub use status_table::StatusTable;
+
+/// How the supervisor shows its services while they run.
+pub enum Progress<'a> {
+    /// A status line per service every `status_period_s` (what `aeos up` prints).
+    Lines,
+    /// Called with the newest statuses about ten times a second instead, and once with
+    /// the final ones (what `aeos fly` turns into a progress bar and a summary).
+    Callback(&'a mut dyn FnMut(&StatusTable)),
+}
 
 pub fn run(
     config: &OnboardConfig,
     config_path: Option<&Path>,
     bus_config: BusConfig,
+) -> anyhow::Result<ExitCode> {
+    run_with(config, config_path, bus_config, Progress::Lines)
+}
+
+pub fn run_with(
+    config: &OnboardConfig,
+    config_path: Option<&Path>,
+    bus_config: BusConfig,
+    mut progress: Progress<'_>,
 ) -> anyhow::Result<ExitCode> {
     let exe = std::env::current_exe()?;
     let mut children: Vec<SupervisedChild> = config
@@ -38,11 +56,13 @@ pub fn run(
         for child in &mut children {
             child.start();
         }
-        println!(
-            "[up] domain {}: {} service(s); Ctrl-C stops",
-            bus_config.domain,
-            children.len()
-        );
+        if matches!(progress, Progress::Lines) {
+            println!(
+                "[up] domain {}: {} service(s); Ctrl-C stops",
+                bus_config.domain,
+                children.len()
+            );
+        }
         let mut last_print = Instant::now();
         loop {
             let wake = waiter.wait(Duration::from_millis(100))?;
@@ -57,14 +77,20 @@ pub fn run(
             if finished {
                 break;
             }
-            if last_print.elapsed() >= period {
-                last_print = Instant::now();
-                for child in &children {
-                    println!("[up] {}", table.line(child));
+            match &mut progress {
+                Progress::Lines if last_print.elapsed() >= period => {
+                    last_print = Instant::now();
+                    for child in &children {
+                        println!("[up] {}", table.line(child));
+                    }
                 }
+                Progress::Lines => {}
+                Progress::Callback(tick) => tick(&table),
             }
         }
-        println!("[up] stopping");
+        if matches!(progress, Progress::Lines) {
+            println!("[up] stopping");
+        }
         // In start order, which is data-flow order: each service stops after the ones that
         // feed it, and so still takes their last messages.
         let grace = Duration::from_millis(config.supervisor.stop_timeout_ms);
@@ -73,12 +99,20 @@ pub fn run(
             child.wait_stopped(grace);
         }
         statuses.drain(|s| table.update(s))?;
-        for child in &children {
-            println!("[up] {}", table.line(child));
+        match &mut progress {
+            Progress::Lines => {
+                for child in &children {
+                    println!("[up] {}", table.line(child));
+                }
+            }
+            Progress::Callback(tick) => tick(&table),
         }
     }
     let left = Bus::close_domain(&bus_config)?;
     if left.is_empty() {
+        if !matches!(progress, Progress::Lines) {
+            return Ok(ExitCode::SUCCESS);
+        }
         println!(
             "[up] stopped; no shared memory left in domain {}",
             bus_config.domain

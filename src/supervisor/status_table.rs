@@ -16,6 +16,11 @@ impl StatusTable {
             .insert(status.name.as_str().to_string(), *status);
     }
 
+    /// The newest status of service `name`, if it has published one.
+    pub fn get(&self, name: &str) -> Option<&ServiceStatus> {
+        self.latest.get(name)
+    }
+
     /// `ingest      alive pid 123 restarts 1 in 400 out 120 drops 0 gaps 3 errors 0`
     pub fn line(&self, child: &SupervisedChild) -> String {
         let state = match child.pid() {

@@ -146,6 +146,7 @@ impl PendingScan {
 #[derive(Debug)]
 pub struct ScanAssembler {
     scan_period_ns: u64,
+    completion_gap_ns: u64,
     filter: RangeFilter,
     max_waiting: usize,
     slots: Vec<PendingScan>,
@@ -172,6 +173,7 @@ impl ScanAssembler {
         let max_range = f64::from(config.max_range_m);
         Self {
             scan_period_ns: config.scan_period_ns.max(1),
+            completion_gap_ns: config.completion_gap_ns.min(config.scan_period_ns / 2),
             filter: RangeFilter {
                 blind_zone_sq: blind * blind,
                 max_range_sq: max_range * max_range,
@@ -194,7 +196,8 @@ impl ScanAssembler {
 
     fn is_closed(&self, slot: usize) -> bool {
         let scan = &self.slots[slot];
-        scan.closed_early || self.end_time_ns(scan.index) <= self.watermark_ns
+        scan.closed_early
+            || self.end_time_ns(scan.index) <= self.watermark_ns.saturating_add(self.completion_gap_ns)
     }
 
     fn is_ready(&self, slot: usize, encoder_newest_ns: Option<u64>) -> bool {

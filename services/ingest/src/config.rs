@@ -31,6 +31,11 @@ pub struct IngestConfig {
     /// How far past the newest encoder sample (nanoseconds) the rotor angle is extrapolated
     /// at the last velocity before it is held. Default 20_000_000 ns.
     pub max_extrapolation_ns: u64,
+    /// A scan is complete once the sensor's points reach this close to its end
+    /// (nanoseconds): the sensor's longest gap between two points. Without it a scan would
+    /// wait for the next scan's first packet. A point that still comes later is counted as
+    /// late and dropped. Default 10_000 ns (a Mid-360 sends a point every 5 us).
+    pub completion_gap_ns: u64,
 }
 
 impl Default for IngestConfig {
@@ -42,6 +47,7 @@ impl Default for IngestConfig {
             encoder_ring: 1024,
             max_pending_scans: 4,
             max_extrapolation_ns: 20_000_000,
+            completion_gap_ns: 10_000,
         }
     }
 }

@@ -1,0 +1,169 @@
+//! `aeos fly`: a closed-loop flight with a scanning policy, through the process pipeline
+//! (default) or the same cores in lockstep; then its APE, latency and pictures.
+
+mod lockstep;
+mod plots;
+mod processes;
+pub mod report;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use aeos_pipeline::ActiveChainConfig;
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressStyle};
+
+use crate::commands::sim::FlightArgs;
+use crate::onboard_config::{sensor_fov, OnboardConfig};
+
+#[derive(Debug, Args)]
+pub struct FlyArgs {
+    #[command(flatten)]
+    pub flight: FlightArgs,
+    /// fixed-slow, fixed-fast, random, mpc, nn-only or aeos (the last two need trained
+    /// weights in [controller] weights; without them they run an untrained network).
+    #[arg(long, default_value = "mpc")]
+    pub policy: String,
+    /// Seconds to fly.
+    #[arg(long, default_value_t = 20.0)]
+    pub duration: f64,
+    /// Run the simulator and every stage in this one process, deterministically, instead of
+    /// as supervised processes at 1x real time.
+    #[arg(long)]
+    pub lockstep: bool,
+    /// Where flight.mcap, the TUM trajectories, summary.json and the pictures go.
+    #[arg(long, default_value = "out/fly")]
+    pub out: PathBuf,
+    /// Onboard configuration to start from (default: config/onboard.toml if present).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Rotor speed before the controller's first command, rad/s.
+    #[arg(long, default_value_t = 8.0)]
+    pub initial_rotor_speed: f64,
+}
+
+pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
+    if !(args.duration > 0.0 && args.duration.is_finite()) {
+        anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
+    }
+    let policy: aeos_controller::Policy = args
+        .policy
+        .parse()
+        .map_err(|e| anyhow::anyhow!("--policy: {e}"))?;
+    let sensor = args.flight.sensor()?;
+    let scene_name = match (&args.flight.scene, &args.flight.map) {
+        (_, Some(map)) => map.display().to_string(),
+        (Some(name), None) => name.clone(),
+        (None, None) => "road-tunnel".to_string(),
+    };
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    let log = args.out.join("flight.mcap");
+    let (config, config_path) = OnboardConfig::load_or_default(args.config.as_deref())?;
+    let scans = (args.duration * 10.0).round() as u64;
+    let bar = ProgressBar::new(scans);
+    bar.set_style(
+        ProgressStyle::with_template("{spinner} {msg} [{bar:30}] {pos}/{len} scans ({elapsed})")
+            .unwrap_or_else(|_| ProgressStyle::default_bar())
+            .progress_chars("=> "),
+    );
+    let mode = if args.lockstep { "lockstep" } else { "processes" };
+    bar.set_message(format!("{scene_name} {policy} {}", mode));
+    if args.lockstep {
+        let mut controller = config.controller.clone();
+        controller.policy = policy;
+        let mut lio = config.lio.clone();
+        lio.sensor = sensor.name().to_string();
+        let setup = lockstep::LockstepFlight {
+            flight: &args.flight,
+            lio: lio.to_config()?,
+            active: ActiveChainConfig {
+                panorama: config.panorama.clone(),
+                uncertainty: config.uncertainty,
+                fov: sensor_fov(sensor.name())?,
+                controller,
+            },
+            duration_s: args.duration,
+            initial_rotor_speed: args.initial_rotor_speed,
+        };
+        lockstep::fly(setup, &log, &bar)?;
+    } else {
+        if args.flight.map.is_some() || args.flight.motion.is_some() {
+            anyhow::bail!("--map and --motion fly with --lockstep only, for now");
+        }
+        let base: toml::Table = match &config_path {
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("cannot read {}", path.display()))?;
+                toml::from_str(&text).with_context(|| format!("invalid {}", path.display()))?
+            }
+            None => toml::Table::new(),
+        };
+        let setup = processes::ProcessFlight {
+            base,
+            scene: &scene_name,
+            sensor: sensor.name(),
+            policy: &args.policy,
+            seed: args.flight.seed,
+            duration_s: args.duration,
+            initial_rotor_speed: args.initial_rotor_speed,
+        };
+        processes::fly(setup, &args.out, &log, &bar)?;
+    }
+    bar.finish_and_clear();
+
+    let labels = report::Labels {
+        policy: &args.policy,
+        scene: &scene_name,
+        sensor: sensor.name(),
+        mode,
+    };
+    let (summary, series) = report::analyse(&log, &args.out, labels)?;
+    let summary_path = args.out.join("summary.json");
+    std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
+        .with_context(|| format!("cannot write {}", summary_path.display()))?;
+    for (name, result) in [
+        ("trajectory.png", plots::trajectory(&series, &args.out.join("trajectory.png"))),
+        ("rotor.png", plots::rotor(&series, &args.out.join("rotor.png"))),
+        ("panorama.png", plots::panorama(&log, &series, &args.out.join("panorama.png"))),
+    ] {
+        if let Err(e) = result {
+            tracing::warn!("{name} not drawn: {e:#}");
+        }
+    }
+    print_summary(&summary, &args.out);
+    Ok(ExitCode::SUCCESS)
+}
+
+fn print_summary(summary: &report::FlightSummary, out: &std::path::Path) {
+    let metres = |v: Option<f64>| v.map_or("n/a".to_string(), |v| format!("{v:.3} m"));
+    println!(
+        "{} through {} ({}, {}): {:.0} m in {:.1} s, {} scans, {} odometry, {} commands, {} dropped",
+        summary.policy,
+        summary.scene,
+        summary.sensor,
+        summary.mode,
+        summary.length_m,
+        summary.duration_s,
+        summary.scans,
+        summary.odometry,
+        summary.commands,
+        summary.dropped
+    );
+    println!(
+        "APE ({}): rmse {}, max {}; mean rotor speed {:.2} rad/s",
+        summary.ape_alignment,
+        metres(summary.ape_rmse_m),
+        metres(summary.ape_max_m),
+        summary.mean_rotor_speed_rad_s
+    );
+    println!("latency (us)        n      p50      p90      p99      max");
+    for (stage, l) in &summary.latency_us {
+        println!(
+            "  {stage:<15} {:>6} {:>8} {:>8} {:>8} {:>8}",
+            l.n, l.p50, l.p90, l.p99, l.max
+        );
+    }
+    println!("wrote {}/{{flight.mcap, estimate.tum, groundtruth.tum, summary.json, trajectory.png, rotor.png, panorama.png}}", out.display());
+}

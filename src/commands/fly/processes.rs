@@ -1,0 +1,88 @@
+//! `aeos fly` through the process pipeline: an onboard configuration for this flight, run
+//! under the supervisor with the recorder writing the log.
+
+use std::path::Path;
+
+use aeos_bus::BusConfig;
+use anyhow::Context;
+use indicatif::ProgressBar;
+
+use crate::onboard_config::OnboardConfig;
+use crate::supervisor::{run_with, Progress, StatusTable};
+
+/// Topics `aeos fly` records: enough to evaluate, plot and view the flight.
+pub const RECORDED_TOPICS: &str =
+    "sim/ground_truth,encoder,lio/odometry,lio/registered,control/uncertainty,control/motor";
+
+pub struct ProcessFlight<'a> {
+    /// The user's onboard configuration (or the defaults), as TOML.
+    pub base: toml::Table,
+    pub scene: &'a str,
+    pub sensor: &'a str,
+    pub policy: &'a str,
+    pub seed: u64,
+    pub duration_s: f64,
+    pub initial_rotor_speed: f64,
+}
+
+/// Writes `DIR/onboard.toml` for the flight and runs it; `log` is the recorder's output.
+pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) -> anyhow::Result<()> {
+    let mut table = setup.base;
+    let services: Vec<toml::Value> = ["sim", "ingest", "lio", "panorama", "uncertainty", "controller"]
+        .iter()
+        .map(|name| {
+            let mut entry = toml::Table::new();
+            entry.insert("name".into(), (*name).into());
+            if *name == "sim" {
+                entry.insert("finishes_run".into(), true.into());
+            }
+            toml::Value::Table(entry)
+        })
+        .chain(std::iter::once({
+            let mut entry = toml::Table::new();
+            entry.insert("name".into(), "record".into());
+            let args = ["record", "--out", &log.display().to_string(), "--topics", RECORDED_TOPICS]
+                .map(|a| toml::Value::from(a.to_string()));
+            entry.insert("args".into(), toml::Value::Array(args.to_vec()));
+            toml::Value::Table(entry)
+        }))
+        .collect();
+    table.insert("services".into(), toml::Value::Array(services));
+    let section = |table: &mut toml::Table, name: &str| -> anyhow::Result<toml::Table> {
+        match table.remove(name) {
+            None => Ok(toml::Table::new()),
+            Some(toml::Value::Table(t)) => Ok(t),
+            Some(_) => anyhow::bail!("[{name}] in the configuration is not a table"),
+        }
+    };
+    let mut sim = section(&mut table, "sim")?;
+    sim.insert("scene".into(), setup.scene.into());
+    sim.insert("sensor".into(), setup.sensor.into());
+    sim.insert("seed".into(), (setup.seed as i64).into());
+    sim.insert("duration_s".into(), setup.duration_s.into());
+    sim.insert("initial_rotor_speed".into(), setup.initial_rotor_speed.into());
+    table.insert("sim".into(), sim.into());
+    let mut lio = section(&mut table, "lio")?;
+    lio.insert("sensor".into(), setup.sensor.into());
+    table.insert("lio".into(), lio.into());
+    let mut controller = section(&mut table, "controller")?;
+    controller.insert("policy".into(), setup.policy.into());
+    table.insert("controller".into(), controller.into());
+
+    let text = toml::to_string(&table).context("cannot write the flight's configuration")?;
+    let path = out.join("onboard.toml");
+    std::fs::write(&path, &text).with_context(|| format!("cannot write {}", path.display()))?;
+    let config = OnboardConfig::load(&path)?;
+    let mut bus = BusConfig::from_env();
+    bus.domain = format!("fly{}", std::process::id());
+    let mut tick = |statuses: &StatusTable| {
+        if let Some(status) = statuses.get("controller") {
+            bar.set_position(status.messages_out);
+        }
+    };
+    let code = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick))?;
+    if code != std::process::ExitCode::SUCCESS {
+        tracing::warn!("the pipeline did not shut down cleanly (shared memory left behind)");
+    }
+    Ok(())
+}
