@@ -2,7 +2,7 @@
 
 mod ape;
 mod bench;
-mod fly;
+pub mod fly;
 mod lio;
 mod log;
 mod record;

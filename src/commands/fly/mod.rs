@@ -71,22 +71,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     let mode = if args.lockstep { "lockstep" } else { "processes" };
     bar.set_message(format!("{scene_name} {policy} {}", mode));
     if args.lockstep {
-        let mut controller = config.controller.clone();
-        controller.policy = policy;
-        let mut lio = config.lio.clone();
-        lio.sensor = sensor.name().to_string();
-        let setup = lockstep::LockstepFlight {
-            flight: &args.flight,
-            lio: lio.to_config()?,
-            active: ActiveChainConfig {
-                panorama: config.panorama.clone(),
-                uncertainty: config.uncertainty,
-                fov: sensor_fov(sensor.name())?,
-                controller,
-            },
-            duration_s: args.duration,
-            initial_rotor_speed: args.initial_rotor_speed,
-        };
+        let setup = lockstep_setup(&config, &args.flight, policy, args.duration, args.initial_rotor_speed)?;
         lockstep::fly(setup, &log, &bar)?;
     } else {
         if args.flight.map.is_some() || args.flight.motion.is_some() {
@@ -134,6 +119,58 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     }
     print_summary(&summary, &args.out);
     Ok(ExitCode::SUCCESS)
+}
+
+/// A lockstep flight's settings from the onboard configuration and the flight's choices.
+fn lockstep_setup<'a>(
+    config: &OnboardConfig,
+    flight: &'a FlightArgs,
+    policy: aeos_controller::Policy,
+    duration_s: f64,
+    initial_rotor_speed: f64,
+) -> anyhow::Result<lockstep::LockstepFlight<'a>> {
+    let sensor = flight.sensor()?;
+    let mut controller = config.controller.clone();
+    controller.policy = policy;
+    let mut lio = config.lio.clone();
+    lio.sensor = sensor.name().to_string();
+    Ok(lockstep::LockstepFlight {
+        flight,
+        lio: lio.to_config()?,
+        active: ActiveChainConfig {
+            panorama: config.panorama.clone(),
+            uncertainty: config.uncertainty,
+            fov: sensor_fov(sensor.name())?,
+            controller,
+        },
+        duration_s,
+        initial_rotor_speed,
+    })
+}
+
+/// One lockstep flight into `out` with the default configuration, for comparisons of
+/// policies: its summary.
+pub fn fly_lockstep_summary(
+    flight: &FlightArgs,
+    policy: aeos_controller::Policy,
+    duration_s: f64,
+    out: &std::path::Path,
+) -> anyhow::Result<report::FlightSummary> {
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    let (config, _) = OnboardConfig::load_or_default(None)?;
+    let setup = lockstep_setup(&config, flight, policy, duration_s, 8.0)?;
+    let log = out.join("flight.mcap");
+    lockstep::fly(setup, &log, &ProgressBar::hidden())?;
+    let name = flight.scene.clone().unwrap_or_else(|| "road-tunnel".to_string());
+    let labels = report::Labels {
+        policy: &policy.to_string(),
+        scene: &name,
+        sensor: &flight.sensor,
+        mode: "lockstep",
+    };
+    let (summary, _) = report::analyse(&log, out, labels)?;
+    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    Ok(summary)
 }
 
 fn print_summary(summary: &report::FlightSummary, out: &std::path::Path) {

@@ -74,7 +74,10 @@ pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) 
     std::fs::write(&path, &text).with_context(|| format!("cannot write {}", path.display()))?;
     let config = OnboardConfig::load(&path)?;
     let mut bus = BusConfig::from_env();
-    bus.domain = format!("fly{}", std::process::id());
+    if std::env::var_os("AEOS_DOMAIN").is_none() {
+        // Its own domain, so that a flight never meets another run's services.
+        bus.domain = format!("fly{}", std::process::id());
+    }
     let mut tick = |statuses: &StatusTable| {
         if let Some(status) = statuses.get("controller") {
             bar.set_position(status.messages_out);
