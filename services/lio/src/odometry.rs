@@ -102,6 +102,8 @@ pub struct Lio {
     occupied: HashSet<(i64, i64, i64), FxBuildHasher>,
     /// Where far voxels were last dropped.
     pruned_at: Option<DVec3>,
+    /// IMU samples that could not be integrated (gaps, NaN, out of order), all logged.
+    imu_errors: u64,
 }
 
 impl Lio {
@@ -123,11 +125,17 @@ impl Lio {
                 FxBuildHasher::default(),
             ),
             pruned_at: None,
+            imu_errors: 0,
         }
     }
 
     pub fn map(&self) -> &VoxelMap {
         &self.map
+    }
+
+    /// IMU samples that could not be integrated so far (each is logged as a warning).
+    pub fn imu_errors(&self) -> u64 {
+        self.imu_errors
     }
 
     /// The last processed scan, deskewed, in the world frame at its estimated pose.
@@ -212,6 +220,7 @@ impl Lio {
         while self.imu_queue.front().is_some_and(|imu| imu.time_ns <= end) {
             if let Some(imu) = self.imu_queue.pop_front() {
                 if let Err(e) = self.propagate(&imu) {
+                    self.imu_errors += 1;
                     imu_error.get_or_insert(e);
                 }
             }

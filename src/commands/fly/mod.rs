@@ -149,7 +149,7 @@ fn lockstep_setup<'a>(
 }
 
 /// One lockstep flight into `out` with the default configuration, for comparisons of
-/// policies: its summary.
+/// policies: its summary (the log is removed, the TUM trajectories and summary.json kept).
 pub fn fly_lockstep_summary(
     flight: &FlightArgs,
     policy: aeos_controller::Policy,
@@ -170,6 +170,8 @@ pub fn fly_lockstep_summary(
     };
     let (summary, _) = report::analyse(&log, out, labels)?;
     std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    // A minute's log with the registered scans is hundreds of MB; the trajectories stay.
+    std::fs::remove_file(&log).with_context(|| format!("cannot remove {}", log.display()))?;
     Ok(summary)
 }
 
