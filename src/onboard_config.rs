@@ -124,6 +124,9 @@ mod tests {
         assert_eq!(shipped.supervisor, defaults.supervisor);
         assert_eq!(shipped.ingest, defaults.ingest);
         assert_eq!(shipped.lio, defaults.lio);
+        assert_eq!(shipped.panorama, defaults.panorama);
+        assert_eq!(shipped.uncertainty, defaults.uncertainty);
+        assert_eq!(shipped.controller, defaults.controller);
         assert_eq!(shipped.sim, defaults.sim);
     }
 }
