@@ -67,6 +67,10 @@ pub enum BenchCommand {
         #[arg(long, default_value = "out/policies")]
         out: std::path::PathBuf,
     },
+    /// Latency of every stage and end to end (scan -> motor command): the stages under the
+    /// supervisor, a recorded flight replayed into them on its schedule; HdrHistogram
+    /// percentiles corrected for coordinated omission, drops and late commands.
+    Latency(crate::commands::bench_latency::LatencyArgs),
     /// The subscriber side of `transport` (started by it).
     #[command(hide = true)]
     TransportPeer {
@@ -154,6 +158,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             seed,
             out,
         } => policies_table(&scenes, &policies, &sensor, seconds, seed, &out),
+        BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
         BenchCommand::TransportPeer { args } => {
             run_hop_peer(&args)?;
             Ok(ExitCode::SUCCESS)

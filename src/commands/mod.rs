@@ -2,7 +2,10 @@
 
 mod ape;
 mod bench;
+mod bench_latency;
+mod export_scans;
 pub mod fly;
+pub mod latency_stats;
 mod lio;
 mod log;
 mod record;
@@ -29,6 +32,8 @@ pub enum Command {
     Replay(replay::ReplayArgs),
     /// Run ingest and LiDAR-inertial odometry over a recorded flight; write TUM trajectories.
     Lio(lio::LioArgs),
+    /// Run ingest over a recorded flight; write each scan in the body frame for other odometry.
+    ExportScans(export_scans::ExportScansArgs),
     /// Inspect or generate flight logs.
     #[command(subcommand)]
     Log(log::LogCommand),
@@ -50,6 +55,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Record(args) => record::run(args),
         Command::Replay(args) => replay::run(args),
         Command::Lio(args) => lio::run(args),
+        Command::ExportScans(args) => export_scans::run(args),
         Command::Log(command) => log::run(command),
         Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),

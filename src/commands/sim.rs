@@ -281,6 +281,10 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(duration > 0.0) {
         anyhow::bail!("--duration must be positive, got {duration}");
     }
+    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
     let mut writer = FlightWriter::create(&args.out, WriterOptions::default())?;
     let mut frame = sim.new_frame();
     let mut buf = MessageBuf::new(MessageKind::LidarPacket);

@@ -3,7 +3,7 @@
 
 mod lockstep;
 mod plots;
-mod processes;
+pub mod processes;
 pub mod report;
 
 use std::path::PathBuf;

@@ -14,6 +14,23 @@ use crate::supervisor::{run_with, Progress, StatusTable};
 pub const RECORDED_TOPICS: &str =
     "sim/ground_truth,encoder,lio/odometry,lio/registered,control/uncertainty,control/motor";
 
+/// The onboard stages in data-flow order.
+pub const STAGES: [&str; 5] = ["ingest", "lio", "panorama", "uncertainty", "controller"];
+
+/// One `[[services]]` entry: `args` default to `service NAME`.
+pub fn service_entry(name: &str, args: Option<&[String]>, finishes_run: bool) -> toml::Value {
+    let mut entry = toml::Table::new();
+    entry.insert("name".into(), name.into());
+    if let Some(args) = args {
+        let args = args.iter().map(|a| toml::Value::from(a.as_str())).collect();
+        entry.insert("args".into(), toml::Value::Array(args));
+    }
+    if finishes_run {
+        entry.insert("finishes_run".into(), true.into());
+    }
+    toml::Value::Table(entry)
+}
+
 pub struct ProcessFlight<'a> {
     /// The user's onboard configuration (or the defaults), as TOML.
     pub base: toml::Table,
@@ -28,24 +45,16 @@ pub struct ProcessFlight<'a> {
 /// Writes `DIR/onboard.toml` for the flight and runs it; `log` is the recorder's output.
 pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) -> anyhow::Result<()> {
     let mut table = setup.base;
-    let services: Vec<toml::Value> = ["sim", "ingest", "lio", "panorama", "uncertainty", "controller"]
-        .iter()
-        .map(|name| {
-            let mut entry = toml::Table::new();
-            entry.insert("name".into(), (*name).into());
-            if *name == "sim" {
-                entry.insert("finishes_run".into(), true.into());
-            }
-            toml::Value::Table(entry)
-        })
-        .chain(std::iter::once({
-            let mut entry = toml::Table::new();
-            entry.insert("name".into(), "record".into());
-            let args = ["record", "--out", &log.display().to_string(), "--topics", RECORDED_TOPICS]
-                .map(|a| toml::Value::from(a.to_string()));
-            entry.insert("args".into(), toml::Value::Array(args.to_vec()));
-            toml::Value::Table(entry)
-        }))
+    let record = [
+        "record".to_string(),
+        "--out".to_string(),
+        log.display().to_string(),
+        "--topics".to_string(),
+        RECORDED_TOPICS.to_string(),
+    ];
+    let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
+        .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
+        .chain(std::iter::once(service_entry("record", Some(&record), false)))
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
     let section = |table: &mut toml::Table, name: &str| -> anyhow::Result<toml::Table> {

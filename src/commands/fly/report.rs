@@ -7,23 +7,12 @@ use aeos_bench::ape::ape_se3_or_origin;
 use aeos_replay::{FlightLog, MessageBuf};
 use aeos_sim::motion::{write_tum, TumSample};
 use aeos_sim::Pose;
-use aeos_types::{
-    Encoder, GroundTruth, MessageKind, MotorCommand, Odometry, Stage, UncertaintyProfile,
-};
+use aeos_types::{Encoder, GroundTruth, MessageKind, MotorCommand, Odometry, UncertaintyProfile};
 use anyhow::Context;
 use glam::{DQuat, DVec3};
-use hdrhistogram::Histogram;
 use serde::Serialize;
 
-/// Latency percentiles of one stage, microseconds.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct LatencyUs {
-    pub n: u64,
-    pub p50: u64,
-    pub p90: u64,
-    pub p99: u64,
-    pub max: u64,
-}
+use crate::commands::latency_stats::{LatencyUs, StageLatencies};
 
 /// What `summary.json` holds.
 #[derive(Debug, Clone, Serialize)]
@@ -62,16 +51,6 @@ pub struct FlightSeries {
     pub last_profile: Option<Box<UncertaintyProfile>>,
 }
 
-/// Stages in chain order, each measured from the stage before it.
-const CHAIN: [Stage; 6] = [
-    Stage::Source,
-    Stage::Ingest,
-    Stage::Lio,
-    Stage::Panorama,
-    Stage::Uncertainty,
-    Stage::Controller,
-];
-
 pub struct Labels<'a> {
     pub policy: &'a str,
     pub scene: &'a str,
@@ -91,13 +70,7 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
     ];
     let mut series = FlightSeries::default();
     let mut buf = MessageBuf::new(MessageKind::Odometry);
-    let mut histograms: BTreeMap<String, Histogram<u64>> = BTreeMap::new();
-    let mut record_latency = |name: &str, ns: u64| {
-        let h = histograms
-            .entry(name.to_string())
-            .or_insert_with(|| Histogram::new_with_bounds(1, 60_000_000, 3).expect("valid bounds"));
-        let _ = h.record((ns / 1000).clamp(1, 60_000_000));
-    };
+    let mut latencies = StageLatencies::new(None, None);
     let mut problems = 0u64;
     for record in log.raw_records(Some(&kinds)) {
         let record = match record {
@@ -143,15 +116,7 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
             MessageKind::MotorCommand => {
                 if let Some(c) = buf.view::<MotorCommand>() {
                     series.commands.push((c.time_ns as f64 * 1e-9, c.angular_velocity));
-                    let stamps = CHAIN.map(|stage| c.trace.stamp_of(stage));
-                    for (pair, stage) in stamps.windows(2).zip(&CHAIN[1..]) {
-                        if let (Some(a), Some(b)) = (pair[0], pair[1]) {
-                            record_latency(stage.name(), b.saturating_sub(a));
-                        }
-                    }
-                    if let (Some(a), Some(b)) = (stamps[0], stamps[5]) {
-                        record_latency("scan_to_command", b.saturating_sub(a));
-                    }
+                    latencies.add(c);
                 }
             }
             _ => {}
@@ -208,21 +173,7 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
         commands: series.commands.len() as u64,
         dropped: (series.truth.len() as u64).saturating_sub(series.commands.len() as u64),
         mean_rotor_speed_rad_s: speeds.iter().sum::<f64>() / speeds.len().max(1) as f64,
-        latency_us: histograms
-            .iter()
-            .map(|(name, h)| {
-                (
-                    name.clone(),
-                    LatencyUs {
-                        n: h.len(),
-                        p50: h.value_at_quantile(0.5),
-                        p90: h.value_at_quantile(0.9),
-                        p99: h.value_at_quantile(0.99),
-                        max: h.max(),
-                    },
-                )
-            })
-            .collect(),
+        latency_us: latencies.summary(),
     };
     Ok((summary, series))
 }
