@@ -1,0 +1,58 @@
+//! `aeos bench latency`: a recorded flight replayed at 1x into the stages under the
+//! supervisor reports every stage's latency, and loses no scan.
+
+mod common;
+
+use std::time::Duration;
+
+use aeos_bus::Delivery;
+use common::*;
+
+#[test]
+fn a_replayed_flight_gives_every_stages_latency() {
+    let dir = temp_dir();
+    let flight = file_in(&dir, "flight.mcap");
+    let report = dir.path().join("report");
+    let domain = Domain::new("latency", Delivery::Realtime);
+    let t = Duration::from_secs(300);
+    let (code, stdout, stderr) = run_aeos(
+        &domain,
+        &["sim", "record", "--scene", "building", "--duration", "4", "--out", path_str(&flight)],
+        t,
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (code, stdout, stderr) = run_aeos(
+        &domain,
+        &["bench", "latency", path_str(&flight), "--report", path_str(&report)],
+        t,
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let text = std::fs::read_to_string(report.join("report.json")).expect("report.json");
+    let r: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(r["scans_in_flight"], 40, "{text}");
+    assert_eq!(r["dropped_scans"], 0, "{text}");
+    for stage in ["ingest", "lio", "panorama", "uncertainty", "controller", "scan_to_command"] {
+        let l = &r["latency_us"][stage];
+        assert!(l["n"].as_u64().unwrap_or(0) >= 40, "{stage}: {text}");
+        let (p50, p99, max) = (l["p50"].as_u64(), l["p99"].as_u64(), l["max"].as_u64());
+        assert!(p50 <= p99 && p99 <= max, "{stage}: {text}");
+    }
+    assert!(report.join("report.md").exists() && report.join("latency.png").exists());
+    assert!(stdout.contains("| scan_to_command |"), "{stdout}");
+    let left = aeos_bus::Bus::close_domain(&domain.config).expect("close");
+    assert!(left.is_empty(), "shared memory left: {left:?}");
+}
+
+#[test]
+fn a_missing_flight_is_named() {
+    let dir = temp_dir();
+    let domain = Domain::new("latencybad", Delivery::Realtime);
+    let missing = dir.path().join("missing.mcap");
+    let (code, _, stderr) = run_aeos(
+        &domain,
+        &["bench", "latency", path_str(&missing)],
+        Duration::from_secs(120),
+    );
+    assert_ne!(code, 0);
+    assert!(stderr.contains("missing.mcap"), "{stderr}");
+}
