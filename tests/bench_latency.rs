@@ -56,3 +56,32 @@ fn a_missing_flight_is_named() {
     assert_ne!(code, 0);
     assert!(stderr.contains("missing.mcap"), "{stderr}");
 }
+
+#[test]
+fn a_stress_run_reports_its_load_and_loses_no_scan() {
+    let dir = temp_dir();
+    let flight = file_in(&dir, "flight.mcap");
+    let report = dir.path().join("stress");
+    let domain = Domain::new("stress", Delivery::Realtime);
+    let t = Duration::from_secs(300);
+    let (code, stdout, stderr) = run_aeos(
+        &domain,
+        &["sim", "record", "--scene", "building", "--duration", "3", "--out", path_str(&flight)],
+        t,
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let (code, stdout, stderr) = run_aeos(
+        &domain,
+        &["bench", "stress", path_str(&flight), "--cpus", "0", "--load", "1", "--report", path_str(&report)],
+        t,
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let text = std::fs::read_to_string(report.join("report.json")).expect("report.json");
+    let r: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    assert_eq!(r["stress"]["cpus"], serde_json::json!([0]), "{text}");
+    assert_eq!(r["stress"]["cpu_hogs"], 1, "{text}");
+    assert_eq!(r["stress"]["memory_hogs"], 1, "{text}");
+    assert_eq!(r["dropped_scans"], 0, "{text}");
+    assert!(r["late_commands"].as_u64().is_some(), "{text}");
+    assert!(stdout.contains("under stress (cores [0]"), "{stdout}");
+}

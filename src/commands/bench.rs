@@ -71,6 +71,14 @@ pub enum BenchCommand {
     /// supervisor, a recorded flight replayed into them on its schedule; HdrHistogram
     /// percentiles corrected for coordinated omission, drops and late commands.
     Latency(crate::commands::bench_latency::LatencyArgs),
+    /// The latency run pinned to cores with CPU and memory hogs on them, optionally on
+    /// SCHED_FIFO; deadline misses are commands later than a scan period.
+    Stress {
+        #[command(flatten)]
+        latency: crate::commands::bench_latency::LatencyArgs,
+        #[command(flatten)]
+        stress: crate::commands::stress::StressArgs,
+    },
     /// The subscriber side of `transport` (started by it).
     #[command(hide = true)]
     TransportPeer {
@@ -159,6 +167,9 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             out,
         } => policies_table(&scenes, &policies, &sensor, seconds, seed, &out),
         BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
+        BenchCommand::Stress { latency, stress } => {
+            crate::commands::bench_latency::run_with_stress(latency, Some(stress))
+        }
         BenchCommand::TransportPeer { args } => {
             run_hop_peer(&args)?;
             Ok(ExitCode::SUCCESS)

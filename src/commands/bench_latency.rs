@@ -15,6 +15,7 @@ use serde::Serialize;
 
 use crate::commands::fly::processes::{service_entry, STAGES};
 use crate::commands::latency_stats::{LatencyUs, StageLatencies, END_TO_END};
+use crate::commands::stress::{Stress, StressApplied, StressArgs};
 use crate::onboard_config::OnboardConfig;
 use crate::plots::canvas::{colormap, Canvas};
 use crate::supervisor::{run_with, Progress, StatusTable};
@@ -55,9 +56,19 @@ struct LatencyReport {
     /// Per stage and end to end, corrected for coordinated omission against the scan
     /// period at this speed.
     latency_us: std::collections::BTreeMap<String, LatencyUs>,
+    /// Cores, hogs and scheduling of a stress run.
+    stress: Option<StressApplied>,
 }
 
 pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
+    run_with_stress(args, None)
+}
+
+/// The latency run, optionally inside a [`Stress`] setting (`aeos bench stress`).
+pub fn run_with_stress(
+    args: LatencyArgs,
+    stress: Option<StressArgs>,
+) -> anyhow::Result<std::process::ExitCode> {
     if !args.max && !(args.speed > 0.0 && args.speed.is_finite()) {
         anyhow::bail!("--speed must be a positive factor, got {}", args.speed);
     }
@@ -126,9 +137,16 @@ pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
             bar.set_position(s.messages_out);
         }
     };
+    let stress = stress.as_ref().map(Stress::start).transpose()?;
     let started = Instant::now();
-    run_with(&config, Some(&path), bus, Progress::Callback(&mut tick))?;
+    let ran = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick));
     let wall_seconds = started.elapsed().as_secs_f64();
+    let stress_applied = stress.map(|s| {
+        let applied = s.applied.clone();
+        s.stop();
+        applied
+    });
+    ran?;
     bar.finish_and_clear();
 
     let period_us = if args.max { None } else { Some((100_000.0 / args.speed) as u64) };
@@ -158,6 +176,7 @@ pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
         wall_seconds,
         times_real_time: log_seconds / wall_seconds.max(1e-9),
         latency_us: latencies.summary(),
+        stress: stress_applied,
     };
     std::fs::write(args.report.join("report.json"), serde_json::to_string_pretty(&report)?)?;
     let markdown = to_markdown(&report);
@@ -171,8 +190,17 @@ pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
 }
 
 fn to_markdown(r: &LatencyReport) -> String {
+    let stress = r.stress.as_ref().map_or(String::new(), |s| {
+        format!(
+            " under stress (cores {:?}, {} CPU hog(s), {} memory hog(s), {})",
+            s.cpus,
+            s.cpu_hogs,
+            s.memory_hogs,
+            if s.realtime { "SCHED_FIFO" } else { "normal priority" }
+        )
+    });
     let mut s = format!(
-        "{} at {}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
+        "{} at {}{stress}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
         r.flight, r.speed, r.scans_in_flight, r.odometry, r.commands, r.dropped_scans, r.late_commands,
         r.log_seconds, r.wall_seconds, r.times_real_time
     );

@@ -12,6 +12,7 @@ mod record;
 mod replay;
 mod service;
 pub mod sim;
+mod stress;
 mod up;
 
 use std::process::ExitCode;
