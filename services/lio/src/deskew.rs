@@ -15,7 +15,7 @@
 //! glam `DQuat` + `DVec3` pair, the same representation as the simulator's `Pose`.
 
 use aeos_types::LidarScan;
-use glam::{DQuat, DVec3};
+use glam::{DMat3, DQuat, DVec3};
 
 /// A rigid transform named by what it maps (`body_from_lidar.transform_point(p_lidar)`):
 /// a glam unit quaternion and a translation, `p -> rotation * p + translation`.
@@ -351,9 +351,12 @@ pub fn deskew(
     // T_WB(ref)^-1 as a rotation and the body origin at ref, so that large world
     // coordinates cancel before they are rotated.
     let reference = reference.map(|(p, _)| (p.rotation.inverse(), p.translation));
+    let knots = reference.and_then(|reference| {
+        Knots::new(motion, reference, extrinsics, scan.start_time_ns, scan.end_time_ns)
+    });
 
-    let body_from_motor_base = extrinsics.body_from_motor_base;
-    let rotor_from_lidar = extrinsics.rotor_from_lidar;
+    let rotor_from_lidar = Affine::from(extrinsics.rotor_from_lidar);
+    let mut cursor = 0;
     for point in points {
         let p_lidar = DVec3::new(point.x as f64, point.y as f64, point.z as f64);
         let theta = point.rotor_angle as f64;
@@ -361,25 +364,21 @@ pub fn deskew(
             stats.skipped_nonfinite += 1;
             continue;
         }
-        // body <- motor base <- rotor(theta) <- LiDAR, the rotor turn about z by hand.
-        let p_rotor = rotor_from_lidar.transform_point(p_lidar);
-        let (sin, cos) = theta.sin_cos();
+        // motor base <- rotor(theta) <- LiDAR, the rotor turn about z by hand.
+        let p_rotor = rotor_from_lidar.apply(p_lidar);
+        let (sin, cos) = sin_cos(theta);
         let p_motor_base = DVec3::new(
             cos * p_rotor.x - sin * p_rotor.y,
             sin * p_rotor.x + cos * p_rotor.y,
             p_rotor.z,
         );
-        let p_body_t = body_from_motor_base.transform_point(p_motor_base);
-
         let t_j = scan.start_time_ns.saturating_add(point.offset_ns as u64);
-        let (p_body_ref, extrapolated) = match (reference, motion.pose_at_cached(t_j, &mut cache)) {
-            (Some((ref_from_world_rotation, world_origin_ref)), Some((world_from_body_t, e))) => {
-                // T_WB(ref)^-1 * T_WB(t) * p = R_ref^-1 (R_t p + r_t - r_ref).
-                let offset = world_from_body_t.rotation * p_body_t
-                    + (world_from_body_t.translation - world_origin_ref);
-                (ref_from_world_rotation * offset, e)
-            }
-            _ => (p_body_t, true),
+        let fast = knots
+            .as_ref()
+            .and_then(|k| k.apply(t_j, p_motor_base, &mut cursor));
+        let (p_body_ref, extrapolated) = match fast {
+            Some(p) => (p, motion.is_outside(t_j)),
+            None => exact_point(motion, reference, extrinsics, t_j, p_motor_base, &mut cache),
         };
         if !p_body_ref.is_finite() {
             stats.skipped_nonfinite += 1;
@@ -390,6 +389,182 @@ pub fn deskew(
     }
     stats.written = out.len();
     stats
+}
+
+/// One point in the motor base at time `t_j` to the body at the reference, with the pose
+/// interpolated exactly (for points outside the scan's knots), and whether it was
+/// extrapolated.
+fn exact_point(
+    motion: &BodyMotion,
+    reference: Option<(DQuat, DVec3)>,
+    extrinsics: &Extrinsics,
+    t_j: u64,
+    p_motor_base: DVec3,
+    cache: &mut SegmentCache,
+) -> (DVec3, bool) {
+    let p_body_t = extrinsics.body_from_motor_base.transform_point(p_motor_base);
+    match (reference, motion.pose_at_cached(t_j, cache)) {
+        (Some((ref_from_world_rotation, world_origin_ref)), Some((world_from_body_t, e))) => {
+            // T_WB(ref)^-1 * T_WB(t) * p = R_ref^-1 (R_t p + r_t - r_ref).
+            let offset = world_from_body_t.rotation * p_body_t
+                + (world_from_body_t.translation - world_origin_ref);
+            (ref_from_world_rotation * offset, e)
+        }
+        _ => (p_body_t, true),
+    }
+}
+
+/// `p -> linear * p + offset`.
+#[derive(Debug, Clone, Copy)]
+struct Affine {
+    linear: DMat3,
+    offset: DVec3,
+}
+
+impl From<Iso3> for Affine {
+    fn from(iso: Iso3) -> Self {
+        Self {
+            linear: DMat3::from_quat(iso.rotation),
+            offset: iso.translation,
+        }
+    }
+}
+
+impl Affine {
+    const ZERO: Affine = Affine {
+        linear: DMat3::ZERO,
+        offset: DVec3::ZERO,
+    };
+
+    #[inline]
+    fn apply(&self, p: DVec3) -> DVec3 {
+        self.linear * p + self.offset
+    }
+}
+
+/// Evenly spaced knots per scan of [`Knots`]: over a 0.1 s scan, 0.4 ms apart, where the
+/// chord of a 3 rad/s turn is 2e-7 rad off the arc.
+const EVEN_KNOTS: usize = 256;
+
+/// Knots at most: the even ones, the end, and every motion sample, where the angular
+/// velocity jumps.
+const KNOTS: usize = EVEN_KNOTS + 2 + BODY_MOTION_CAPACITY;
+
+/// The time-varying part of the chain, ref <- body(t) <- motor base, as affine maps at
+/// knot times over the scan, with their change per ns to the next knot: between knots the
+/// map is interpolated linearly, which costs a fraction of a slerp per point.
+struct Knots {
+    len: usize,
+    times: [u64; KNOTS],
+    at: [(Affine, Affine); KNOTS],
+}
+
+impl Knots {
+    fn new(
+        motion: &BodyMotion,
+        (ref_from_world_rotation, world_origin_ref): (DQuat, DVec3),
+        extrinsics: &Extrinsics,
+        start_ns: u64,
+        end_ns: u64,
+    ) -> Option<Self> {
+        if end_ns <= start_ns || motion.is_empty() {
+            return None;
+        }
+        let mut times = [0u64; KNOTS];
+        let mut len = 0;
+        let even = (0..=EVEN_KNOTS)
+            .map(|k| start_ns + ((end_ns - start_ns) as f64 * k as f64 / EVEN_KNOTS as f64) as u64);
+        let mut samples = motion.times[..motion.len]
+            .iter()
+            .copied()
+            .filter(|&t| t > start_ns && t < end_ns)
+            .peekable();
+        for t in even.chain(std::iter::once(end_ns)) {
+            while let Some(sample) = samples.next_if(|&sample| sample < t) {
+                times[len] = sample;
+                len += 1;
+            }
+            if len == 0 || times[len - 1] < t.min(end_ns) {
+                times[len] = t.min(end_ns);
+                len += 1;
+            }
+        }
+        let mut cache = SegmentCache::default();
+        let mut at = [(Affine::ZERO, Affine::ZERO); KNOTS];
+        for (k, &t) in times[..len].iter().enumerate() {
+            let (world_from_body, _) = motion.pose_at_cached(t, &mut cache)?;
+            let ref_from_body = Iso3::new(
+                ref_from_world_rotation * world_from_body.rotation,
+                ref_from_world_rotation * (world_from_body.translation - world_origin_ref),
+            );
+            at[k].0 = Affine::from(ref_from_body.compose(&extrinsics.body_from_motor_base));
+        }
+        for k in 0..len - 1 {
+            let per_ns = 1.0 / (times[k + 1] - times[k]) as f64;
+            at[k].1 = Affine {
+                linear: (at[k + 1].0.linear - at[k].0.linear) * per_ns,
+                offset: (at[k + 1].0.offset - at[k].0.offset) * per_ns,
+            };
+        }
+        Some(Self { len, times, at })
+    }
+
+    /// The point in the body at the reference, or None outside the knots. `cursor` is the
+    /// knot last used: points come in time order.
+    #[inline]
+    fn apply(&self, t_ns: u64, p_motor_base: DVec3, cursor: &mut usize) -> Option<DVec3> {
+        let times = &self.times[..self.len];
+        if t_ns < times[0] || t_ns > times[self.len - 1] {
+            return None;
+        }
+        let mut k = *cursor;
+        if t_ns < times[k] {
+            k = times.partition_point(|&t| t <= t_ns) - 1;
+        }
+        while k + 2 < self.len && t_ns >= times[k + 1] {
+            k += 1;
+        }
+        *cursor = k;
+        let (this, change) = &self.at[k];
+        let dt = (t_ns - times[k]) as f64;
+        Some(this.apply(p_motor_base) + (change.linear * p_motor_base + change.offset) * dt)
+    }
+}
+
+/// `theta.sin_cos()` without the libm call: a quarter-turn reduction and Taylor series on
+/// [-pi/4, pi/4] (about 1e-15 off).
+#[inline]
+fn sin_cos(theta: f64) -> (f64, f64) {
+    if !(theta.abs() < 1e6) {
+        return theta.sin_cos();
+    }
+    const PIO2_HI: f64 = 1.570_796_326_734_125_6;
+    const PIO2_LO: f64 = 6.077_100_506_506_192e-11;
+    let quadrant = crate::odometry::floor_i64(theta * std::f64::consts::FRAC_2_PI + 0.5);
+    let q = quadrant as f64;
+    let r = (theta - q * PIO2_HI) - q * PIO2_LO;
+    let r2 = r * r;
+    let sin = r
+        + r * r2
+            * (-1.0 / 6.0
+                + r2 * (1.0 / 120.0
+                    + r2 * (-1.0 / 5040.0
+                        + r2 * (1.0 / 362_880.0
+                            + r2 * (-1.0 / 39_916_800.0
+                                + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0)))))));
+    let cos = 1.0
+        + r2 * (-0.5
+            + r2 * (1.0 / 24.0
+                + r2 * (-1.0 / 720.0
+                    + r2 * (1.0 / 40_320.0
+                        + r2 * (-1.0 / 3_628_800.0
+                            + r2 * (1.0 / 479_001_600.0 + r2 * (-1.0 / 87_178_291_200.0)))))));
+    match quadrant & 3 {
+        0 => (sin, cos),
+        1 => (cos, -sin),
+        2 => (-sin, -cos),
+        _ => (-cos, sin),
+    }
 }
 
 #[cfg(test)]
@@ -624,6 +799,52 @@ mod tests {
         assert!(motion.is_empty());
         motion.push(0, Iso3::IDENTITY).unwrap();
         assert_eq!(motion.len(), 1);
+    }
+
+    #[test]
+    fn sin_cos_matches_libm() {
+        for i in -20_000..20_000 {
+            let theta = i as f64 * 0.000_731 * PI;
+            let (s, c) = sin_cos(theta);
+            let (s_ref, c_ref) = theta.sin_cos();
+            assert!((s - s_ref).abs() < 1e-14 && (c - c_ref).abs() < 1e-14, "{theta}");
+        }
+        assert_eq!(sin_cos(1e7), 1e7f64.sin_cos());
+    }
+
+    #[test]
+    fn knots_match_the_exact_motion_of_a_fast_turn() {
+        // 3 to 5 rad/s yaw and 2 m/s over a scan whose IMU samples are 5 ms apart.
+        let extrinsics = Extrinsics::mid360_tilted();
+        let mut motion = BodyMotion::new();
+        for k in 0..=20u64 {
+            let t = k as f64 * 0.005;
+            let yaw = 3.0 * t + 0.05 * (40.0 * t).sin();
+            let pose = Iso3::new(
+                DQuat::from_euler(glam::EulerRot::ZYX, yaw, 0.1 * t, 0.0),
+                DVec3::new(100.0 + 2.0 * t, -50.0, 3.0),
+            );
+            motion.push(k * 5_000_000, pose).unwrap();
+        }
+        let mut scan = empty_scan();
+        scan.end_time_ns = 100_000_000;
+        for i in 0..5000u32 {
+            let a = i as f64 * 0.37;
+            let p = DVec3::new(80.0 * a.cos(), 80.0 * a.sin(), 10.0 * (a * 3.0).sin());
+            push_point(&mut scan, p, i * 20_000, a);
+        }
+        let mut out = Vec::new();
+        deskew(&scan, &motion, &extrinsics, scan.end_time_ns, &mut out);
+        let reference = motion.pose_at(scan.end_time_ns).unwrap().inverse();
+        for (i, p) in out.iter().enumerate() {
+            let point = scan.points[i];
+            let t = point.offset_ns as u64;
+            let expected = reference
+                .compose(&motion.pose_at(t).unwrap())
+                .compose(&extrinsics.body_from_lidar(point.rotor_angle as f64))
+                .transform_point(stored(&scan, i));
+            assert!((*p - expected).length() < 1e-4, "{i}: {p} vs {expected}");
+        }
     }
 
     #[test]

@@ -2,9 +2,7 @@
 //! voxel map, and the map's growth. Plain type, no I/O; the process and the offline runner
 //! call the same code.
 
-use std::collections::{HashSet, VecDeque};
-
-use crate::voxel_map::FxBuildHasher;
+use std::collections::VecDeque;
 
 use aeos_types::{Imu, LidarScan};
 use glam::{DQuat, DVec3};
@@ -99,7 +97,7 @@ pub struct Lio {
     thinned: Vec<DVec3>,
     keyed: Vec<(u64, DVec3)>,
     world: Vec<DVec3>,
-    occupied: HashSet<(i64, i64, i64), FxBuildHasher>,
+    occupied: CellSet,
     /// Where far voxels were last dropped.
     pruned_at: Option<DVec3>,
     /// IMU samples that could not be integrated (gaps, NaN, out of order), all logged.
@@ -120,10 +118,7 @@ impl Lio {
             thinned: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             keyed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             world: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
-            occupied: HashSet::with_capacity_and_hasher(
-                aeos_types::SCAN_MAX_POINTS,
-                FxBuildHasher::default(),
-            ),
+            occupied: CellSet::with_capacity(aeos_types::SCAN_MAX_POINTS),
             pruned_at: None,
             imu_errors: 0,
         }
@@ -303,7 +298,7 @@ impl Lio {
 fn thin(
     points: &[DVec3],
     voxel: f64,
-    occupied: &mut HashSet<(i64, i64, i64), FxBuildHasher>,
+    occupied: &mut CellSet,
     keyed: &mut Vec<(u64, DVec3)>,
     out: &mut Vec<DVec3>,
 ) {
@@ -311,18 +306,60 @@ fn thin(
     keyed.clear();
     let inv = 1.0 / voxel;
     for p in points {
-        let key = (
+        let key = morton_key((
             floor_i64(p.x * inv),
             floor_i64(p.y * inv),
             floor_i64(p.z * inv),
-        );
+        ));
         if occupied.insert(key) {
-            keyed.push((morton_key(key), *p));
+            keyed.push((key, *p));
         }
     }
     keyed.sort_unstable_by_key(|(key, _)| *key);
     out.clear();
     out.extend(keyed.iter().map(|(_, p)| *p));
+}
+
+/// A set of Morton keys for one scan's voxels: open addressing in a table twice the
+/// scan's size (it stays in cache), cleared per scan.
+struct CellSet {
+    slots: Vec<u64>,
+    shift: u32,
+}
+
+impl CellSet {
+    /// No Morton key is all ones (it has 63 bits).
+    const EMPTY: u64 = u64::MAX;
+
+    fn with_capacity(keys: usize) -> Self {
+        let slots = (2 * keys).next_power_of_two().max(2);
+        Self {
+            slots: vec![Self::EMPTY; slots],
+            shift: 64 - slots.trailing_zeros(),
+        }
+    }
+
+    fn clear(&mut self) {
+        self.slots.fill(Self::EMPTY);
+    }
+
+    /// Whether `key` was new. Holds up to half its slots; past that a key is taken as new.
+    #[inline]
+    fn insert(&mut self, key: u64) -> bool {
+        let mask = self.slots.len() - 1;
+        let mut i = (key.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> self.shift) as usize;
+        for _ in 0..self.slots.len() {
+            match self.slots[i] {
+                Self::EMPTY => {
+                    self.slots[i] = key;
+                    return true;
+                }
+                k if k == key => return false,
+                _ => i = (i + 1) & mask,
+            }
+        }
+        true
+    }
 }
 
 /// `v.floor() as i64` without the libm call that baseline x86-64 makes of `floor`.

@@ -193,16 +193,23 @@ fn find_planes(
     let nearby_search = config.max_neighbour_distance <= map.config().voxel_size;
     let rotation = state.rotation.to_rotation_matrix().into_inner();
     const GOLDEN: f64 = 0.618_033_988_749_894_8;
-    let picked = points_in_body
+    let to_world = |p: &DVec3| {
+        let p_b = Vector3::new(p.x, p.y, p.z);
+        let p_w = rotation * p_b + state.position;
+        (p_b, DVec3::new(p_w.x, p_w.y, p_w.z))
+    };
+    let mut picked = points_in_body
         .iter()
         .enumerate()
         .filter(|(i, _)| share >= 1.0 || (*i as f64 * GOLDEN).fract() < share)
-        .map(|(_, p)| p);
-    for p in picked {
-        let p_b = Vector3::new(p.x, p.y, p.z);
-        let p_w = rotation * p_b + state.position;
-        let query = DVec3::new(p_w.x, p_w.y, p_w.z);
+        .map(|(_, p)| to_world(p))
+        .peekable();
+    while let Some((p_b, query)) = picked.next() {
         if nearby_search {
+            // The next query's voxels load while this one's are searched.
+            if let Some((_, next)) = picked.peek() {
+                map.prefetch_nearby(*next);
+            }
             map.knn_nearby(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);
         } else {
             map.knn(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);

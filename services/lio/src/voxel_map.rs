@@ -1,10 +1,15 @@
 //! An incremental voxel hash map with k-nearest search.
 //!
 //! World-frame points are bucketed into cubic voxels of side `voxel_size`, keyed by their
-//! integer voxel index `(floor(x/s), floor(y/s), floor(z/s))` in a std `HashMap` with a
-//! small FxHash-style hasher. Each voxel holds at most `max_points_per_voxel` points whose
-//! storage is reserved once, when the voxel is created; a new point closer than
-//! `min_point_spacing` to a stored point of its voxel is skipped.
+//! integer voxel index `(floor(x/s), floor(y/s), floor(z/s))` in a std `HashMap`. Each voxel
+//! holds at most `max_points_per_voxel` points; a new point closer than `min_point_spacing`
+//! to a stored point of its voxel is skipped.
+//!
+//! The search is bound by cache misses, so the layout is for locality: the key's hash keeps
+//! the 4x4x4 voxels of a block in adjacent table slots (a voxel and its neighbours mostly
+//! share cache lines), the table holds only a key, a slot and a count, and the points of a
+//! voxel sit inline in a slab of fixed-stride slots (one miss per voxel, no allocation per
+//! voxel; freed slots are reused).
 //!
 //! Memory is bounded two ways: [`VoxelMap::remove_far`] drops voxels far from the vehicle,
 //! and when creating a voxel would exceed `max_voxels`, the least recently updated 10 % of
@@ -17,8 +22,9 @@
 //! into a caller-provided buffer without allocating once that buffer has capacity `k`.
 
 use glam::DVec3;
+use std::collections::hash_map::Entry;
 use std::collections::HashMap;
-use std::hash::{BuildHasherDefault, Hasher};
+use std::hash::{BuildHasherDefault, Hash, Hasher};
 
 /// Configuration of a [`VoxelMap`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -99,14 +105,159 @@ impl Hasher for FxHasher {
 pub type FxBuildHasher = BuildHasherDefault<FxHasher>;
 
 /// Integer voxel index.
-type VoxelKey = (i32, i32, i32);
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct VoxelKey(i32, i32, i32);
 
-#[derive(Debug, Clone)]
+impl VoxelKey {
+    /// A mix of the key's 4x4x4 block in the high bits and the voxel's place in its block
+    /// in the low 6: the table's slot is the hash's low bits, so the voxels of a block land
+    /// side by side, and the control tag (the top 7 bits) is still well mixed.
+    #[inline]
+    fn spatial_hash(self) -> u64 {
+        let block = |v: i32| u64::from((v >> 2) as u32 & 0x1f_ffff);
+        let within = |v: i32| u64::from(v as u32 & 3);
+        let packed = block(self.0) | block(self.1) << 21 | block(self.2) << 42;
+        let mut h = packed.wrapping_mul(0x9e37_79b9_7f4a_7c15);
+        h ^= h >> 29;
+        h = h.wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        h ^= h >> 32;
+        (h << 6) | within(self.0) | within(self.1) << 2 | within(self.2) << 4
+    }
+}
+
+impl Hash for VoxelKey {
+    #[inline]
+    fn hash<H: Hasher>(&self, state: &mut H) {
+        state.write_u64(self.spatial_hash());
+    }
+}
+
+/// Passes a [`VoxelKey`]'s own hash through.
+#[derive(Default, Clone, Copy)]
+struct KeyHasher(u64);
+
+impl Hasher for KeyHasher {
+    #[inline]
+    fn write(&mut self, bytes: &[u8]) {
+        let mut fx = FxHasher { hash: self.0 };
+        fx.write(bytes);
+        self.0 = fx.hash;
+    }
+    #[inline]
+    fn write_u64(&mut self, i: u64) {
+        self.0 = i;
+    }
+    #[inline]
+    fn finish(&self) -> u64 {
+        self.0
+    }
+}
+
+/// A stored voxel: where its points are and how many.
+#[derive(Debug, Clone, Copy)]
 struct Voxel {
-    /// Capacity reserved to `max_points_per_voxel` (at most 128) at creation.
-    points: Vec<DVec3>,
-    /// Value of the map's update counter when a point last fell into this voxel.
-    stamp: u64,
+    slot: u32,
+    len: u32,
+}
+
+/// Voxels' point storage: fixed-stride slots in chunks (growing never moves points), freed
+/// slots reused, and each slot's LRU stamp. A voxel allowed more points than the stride
+/// keeps the rest in a per-slot overflow vector.
+#[derive(Debug, Clone)]
+struct Slots {
+    stride: usize,
+    chunks: Vec<Box<[DVec3]>>,
+    /// Value of the map's update counter when a point last fell into the slot's voxel.
+    stamps: Vec<u64>,
+    free: Vec<u32>,
+    overflow: Vec<Vec<DVec3>>,
+    spills: bool,
+}
+
+/// Slots per chunk of [`Slots`].
+const CHUNK_SLOTS: usize = 1024;
+
+impl Slots {
+    fn new(stride: usize, spills: bool) -> Self {
+        Self {
+            stride,
+            chunks: Vec::new(),
+            stamps: Vec::new(),
+            free: Vec::new(),
+            overflow: Vec::new(),
+            spills,
+        }
+    }
+
+    fn allocate(&mut self, stamp: u64) -> u32 {
+        if let Some(slot) = self.free.pop() {
+            self.stamps[slot as usize] = stamp;
+            return slot;
+        }
+        let slot = self.stamps.len();
+        if slot % CHUNK_SLOTS == 0 {
+            self.chunks
+                .push(vec![DVec3::ZERO; CHUNK_SLOTS * self.stride].into_boxed_slice());
+        }
+        self.stamps.push(stamp);
+        if self.spills {
+            self.overflow.push(Vec::new());
+        }
+        slot as u32
+    }
+
+    fn release(&mut self, slot: u32) {
+        if self.spills {
+            self.overflow[slot as usize].clear();
+        }
+        self.free.push(slot);
+    }
+
+    fn clear(&mut self) {
+        self.free.clear();
+        self.free.extend((0..self.stamps.len() as u32).rev());
+        for o in &mut self.overflow {
+            o.clear();
+        }
+    }
+
+    #[inline]
+    fn inline_points(&self, voxel: Voxel) -> &[DVec3] {
+        let slot = voxel.slot as usize;
+        let start = (slot % CHUNK_SLOTS) * self.stride;
+        let len = (voxel.len as usize).min(self.stride);
+        &self.chunks[slot / CHUNK_SLOTS][start..start + len]
+    }
+
+    /// Asks the cache for a voxel's inline points, to be read soon.
+    #[inline]
+    fn prefetch(&self, voxel: Voxel) {
+        let points = self.inline_points(voxel);
+        let bytes = std::mem::size_of_val(points);
+        let start = points.as_ptr().cast::<u8>();
+        for offset in (0..bytes).step_by(64) {
+            prefetch_line(start.wrapping_add(offset));
+        }
+    }
+
+    #[inline]
+    fn overflow_points(&self, voxel: Voxel) -> &[DVec3] {
+        if voxel.len as usize > self.stride {
+            &self.overflow[voxel.slot as usize]
+        } else {
+            &[]
+        }
+    }
+
+    fn push(&mut self, voxel: Voxel, p: DVec3) {
+        let slot = voxel.slot as usize;
+        let at = voxel.len as usize;
+        if at < self.stride {
+            self.chunks[slot / CHUNK_SLOTS][(slot % CHUNK_SLOTS) * self.stride + at] = p;
+        } else {
+            self.overflow[slot].push(p);
+        }
+    }
 }
 
 /// Incremental voxel hash map (iVox-style) with bounded memory and exact k-nearest search.
@@ -114,7 +265,8 @@ struct Voxel {
 pub struct VoxelMap {
     config: VoxelMapConfig,
     inv_voxel_size: f64,
-    voxels: HashMap<VoxelKey, Voxel, FxBuildHasher>,
+    voxels: HashMap<VoxelKey, Voxel, BuildHasherDefault<KeyHasher>>,
+    slots: Slots,
     point_count: usize,
     /// Monotonic update counter; every touch of a voxel takes a fresh value.
     clock: u64,
@@ -122,15 +274,18 @@ pub struct VoxelMap {
     stamp_scratch: Vec<u64>,
 }
 
-/// Most point slots reserved per voxel at creation (a larger `max_points_per_voxel` lets
-/// the voxel's storage grow past this on demand).
+/// Most point slots reserved per voxel (a larger `max_points_per_voxel` keeps the rest in
+/// a vector that grows on demand).
 const MAX_RESERVED_POINTS: usize = 128;
 
-/// Largest table we preallocate up front, whatever `max_voxels` says.
-const MAX_PREALLOCATED_VOXELS: usize = 1 << 21;
+/// Largest table we preallocate up front, whatever `max_voxels` says: a table sized for
+/// the most voxels spreads the used ones over many more pages and cache lines (a search
+/// costs twice as much in a 500 000-voxel table), so a big map grows the table instead.
+const MAX_PREALLOCATED_VOXELS: usize = 1 << 16;
 
 impl VoxelMap {
-    /// Creates an empty map, preallocating the hash table for `max_voxels` voxels.
+    /// Creates an empty map, preallocating the hash table for `max_voxels` voxels (at most
+    /// 65 536; a bigger map grows the table).
     ///
     /// # Panics
     /// If `voxel_size` is not finite and positive.
@@ -141,10 +296,12 @@ impl VoxelMap {
             config.voxel_size
         );
         let capacity = config.max_voxels.min(MAX_PREALLOCATED_VOXELS);
+        let stride = config.max_points_per_voxel.clamp(1, MAX_RESERVED_POINTS);
         Self {
             config,
             inv_voxel_size: 1.0 / config.voxel_size,
-            voxels: HashMap::with_capacity_and_hasher(capacity, FxBuildHasher::default()),
+            voxels: HashMap::with_capacity_and_hasher(capacity, Default::default()),
+            slots: Slots::new(stride, config.max_points_per_voxel > stride),
             point_count: 0,
             clock: 0,
             stamp_scratch: Vec::new(),
@@ -158,7 +315,6 @@ impl VoxelMap {
 
     #[inline]
     fn coord(&self, v: f64) -> i32 {
-        // `as` saturates, and floor is monotone, so range queries stay consistent.
         let scaled = v * self.inv_voxel_size;
         // `as` saturates; baseline x86-64 has no floor instruction, so round by hand.
         let t = scaled as i32;
@@ -171,7 +327,7 @@ impl VoxelMap {
 
     #[inline]
     fn key_of(&self, p: DVec3) -> VoxelKey {
-        (self.coord(p.x), self.coord(p.y), self.coord(p.z))
+        VoxelKey(self.coord(p.x), self.coord(p.y), self.coord(p.z))
     }
 
     #[inline]
@@ -182,6 +338,28 @@ impl VoxelMap {
             (f64::from(key.1) + 0.5) * s,
             (f64::from(key.2) + 0.5) * s,
         )
+    }
+
+    /// The points of a stored voxel, inline first.
+    #[inline]
+    fn points_of(&self, voxel: Voxel) -> impl Iterator<Item = &DVec3> {
+        self.slots
+            .inline_points(voxel)
+            .iter()
+            .chain(self.slots.overflow_points(voxel))
+    }
+
+    #[inline]
+    fn push_candidates_of(
+        &self,
+        voxel: Voxel,
+        query: DVec3,
+        k: usize,
+        max_d2: f64,
+        out: &mut Vec<(f64, DVec3)>,
+    ) {
+        push_candidates(self.slots.inline_points(voxel), query, k, max_d2, out);
+        push_candidates(self.slots.overflow_points(voxel), query, k, max_d2, out);
     }
 
     /// Inserts world-frame points; returns how many were stored. NaN/inf points are
@@ -200,39 +378,57 @@ impl VoxelMap {
             0.0
         };
         let mut stored = 0;
-        for &p in points {
+        for (i, &p) in points.iter().enumerate() {
             if !p.is_finite() {
                 continue;
+            }
+            if let Some(&next) = points.get(i + 2) {
+                self.prefetch_voxel(next);
             }
             let key = self.key_of(p);
             self.clock += 1;
             let stamp = self.clock;
-            if let Some(voxel) = self.voxels.get_mut(&key) {
-                voxel.stamp = stamp;
-                if voxel.points.len() >= max_pts {
-                    continue;
+            if self.voxels.len() >= self.config.max_voxels && !self.voxels.contains_key(&key) {
+                self.evict_lru();
+            }
+            match self.voxels.entry(key) {
+                Entry::Occupied(mut entry) => {
+                    let voxel = entry.get_mut();
+                    let slots = &mut self.slots;
+                    slots.stamps[voxel.slot as usize] = stamp;
+                    if voxel.len as usize >= max_pts
+                        || spacing2 > 0.0
+                            && slots
+                                .inline_points(*voxel)
+                                .iter()
+                                .chain(slots.overflow_points(*voxel))
+                                .any(|q| q.distance_squared(p) < spacing2)
+                    {
+                        continue;
+                    }
+                    slots.push(*voxel, p);
+                    voxel.len += 1;
                 }
-                if spacing2 > 0.0
-                    && voxel
-                        .points
-                        .iter()
-                        .any(|q| q.distance_squared(p) < spacing2)
-                {
-                    continue;
+                Entry::Vacant(entry) => {
+                    let slot = self.slots.allocate(stamp);
+                    self.slots.push(Voxel { slot, len: 0 }, p);
+                    entry.insert(Voxel { slot, len: 1 });
                 }
-                voxel.points.push(p);
-            } else {
-                if self.voxels.len() >= self.config.max_voxels {
-                    self.evict_lru();
-                }
-                let mut pts = Vec::with_capacity(max_pts.min(MAX_RESERVED_POINTS));
-                pts.push(p);
-                self.voxels.insert(key, Voxel { points: pts, stamp });
             }
             self.point_count += 1;
             stored += 1;
         }
         stored
+    }
+
+    /// Brings the voxel of `p`, if stored, into the cache.
+    #[inline]
+    fn prefetch_voxel(&self, p: DVec3) {
+        if p.is_finite() {
+            if let Some(&v) = self.voxels.get(&self.key_of(p)) {
+                self.slots.prefetch(v);
+            }
+        }
     }
 
     /// Evicts the least recently updated 10 % of voxels (at least one).
@@ -243,14 +439,17 @@ impl VoxelMap {
         }
         let n_evict = (n / 10).max(1);
         self.stamp_scratch.clear();
+        let stamps = &self.slots.stamps;
         self.stamp_scratch
-            .extend(self.voxels.values().map(|v| v.stamp));
+            .extend(self.voxels.values().map(|v| stamps[v.slot as usize]));
         let (_, &mut threshold, _) = self.stamp_scratch.select_nth_unstable(n_evict - 1);
         // Stamps are unique, so this removes exactly `n_evict` voxels.
         let mut removed_points = 0;
+        let slots = &mut self.slots;
         self.voxels.retain(|_, v| {
-            if v.stamp <= threshold {
-                removed_points += v.points.len();
+            if slots.stamps[v.slot as usize] <= threshold {
+                removed_points += v.len as usize;
+                slots.release(v.slot);
                 false
             } else {
                 true
@@ -286,8 +485,8 @@ impl VoxelMap {
         let cells = span(lo.0, hi.0) * span(lo.1, hi.1) * span(lo.2, hi.2);
 
         if cells > self.voxels.len() as u128 {
-            for voxel in self.voxels.values() {
-                push_candidates(&voxel.points, query, k, max_d2, out);
+            for &voxel in self.voxels.values() {
+                self.push_candidates_of(voxel, query, k, max_d2, out);
             }
             return;
         }
@@ -310,8 +509,8 @@ impl VoxelMap {
         };
         let centre = self.key_of(query);
         // Visit the query's own voxel first so the bound tightens early.
-        if let Some(v) = self.voxels.get(&centre) {
-            push_candidates(&v.points, query, k, max_d2, out);
+        if let Some(&v) = self.voxels.get(&centre) {
+            self.push_candidates_of(v, query, k, max_d2, out);
         }
         for ix in lo.0..=hi.0 {
             let gx = axis_gap(query.x, ix);
@@ -324,7 +523,7 @@ impl VoxelMap {
                     continue;
                 }
                 for iz in lo.2..=hi.2 {
-                    let key = (ix, iy, iz);
+                    let key = VoxelKey(ix, iy, iz);
                     if key == centre {
                         continue;
                     }
@@ -332,10 +531,40 @@ impl VoxelMap {
                     if g > bound(out, k, max_d2) {
                         continue;
                     }
-                    if let Some(v) = self.voxels.get(&key) {
-                        push_candidates(&v.points, query, k, max_d2, out);
+                    if let Some(&v) = self.voxels.get(&key) {
+                        self.push_candidates_of(v, query, k, max_d2, out);
                     }
                 }
+            }
+        }
+    }
+
+    /// The voxels [`VoxelMap::knn_nearby`] visits for `query`: its own and its six face
+    /// neighbours.
+    #[inline]
+    fn nearby(&self, query: DVec3) -> [VoxelKey; 7] {
+        let VoxelKey(x, y, z) = self.key_of(query);
+        [
+            VoxelKey(x, y, z),
+            VoxelKey(x - 1, y, z),
+            VoxelKey(x + 1, y, z),
+            VoxelKey(x, y - 1, z),
+            VoxelKey(x, y + 1, z),
+            VoxelKey(x, y, z - 1),
+            VoxelKey(x, y, z + 1),
+        ]
+    }
+
+    /// Brings what [`VoxelMap::knn_nearby`] will read for `query` into the cache, so that a
+    /// caller can overlap the next query's memory latency with this one's work.
+    #[inline]
+    pub fn prefetch_nearby(&self, query: DVec3) {
+        if !query.is_finite() {
+            return;
+        }
+        for key in self.nearby(query) {
+            if let Some(&v) = self.voxels.get(&key) {
+                self.slots.prefetch(v);
             }
         }
     }
@@ -356,20 +585,16 @@ impl VoxelMap {
             return;
         }
         let max_d2 = max_distance * max_distance;
-        let (x, y, z) = self.key_of(query);
-        let nearby = [
-            (x, y, z),
-            (x - 1, y, z),
-            (x + 1, y, z),
-            (x, y - 1, z),
-            (x, y + 1, z),
-            (x, y, z - 1),
-            (x, y, z + 1),
-        ];
-        for key in nearby {
-            if let Some(v) = self.voxels.get(&key) {
-                push_candidates(&v.points, query, k, max_d2, out);
+        // All lookups first, then the points, so that their cache misses overlap.
+        let mut found = [None; 7];
+        for (slot, key) in found.iter_mut().zip(self.nearby(query)) {
+            *slot = self.voxels.get(&key).copied();
+            if let Some(v) = *slot {
+                self.slots.prefetch(v);
             }
+        }
+        for v in found.into_iter().flatten() {
+            self.push_candidates_of(v, query, k, max_d2, out);
         }
     }
 
@@ -380,6 +605,7 @@ impl VoxelMap {
         let before = self.voxels.len();
         let mut removed_points = 0;
         let s = self.config.voxel_size;
+        let slots = &mut self.slots;
         self.voxels.retain(|&key, v| {
             let c = DVec3::new(
                 (f64::from(key.0) + 0.5) * s,
@@ -388,7 +614,8 @@ impl VoxelMap {
             );
             // `!(d2 <= r2)` also removes everything for a NaN centre/radius.
             if !(c.distance_squared(center) <= r2) {
-                removed_points += v.points.len();
+                removed_points += v.len as usize;
+                slots.release(v.slot);
                 false
             } else {
                 true
@@ -410,7 +637,9 @@ impl VoxelMap {
 
     /// Every stored point, in no particular order (for visualisation and tests).
     pub fn points(&self) -> impl Iterator<Item = DVec3> + '_ {
-        self.voxels.values().flat_map(|v| v.points.iter().copied())
+        self.voxels
+            .values()
+            .flat_map(|&v| self.points_of(v).copied())
     }
 
     /// Centre of the voxel that holds `p`, and whether that voxel is stored.
@@ -419,11 +648,24 @@ impl VoxelMap {
         (self.centre_of(key), self.voxels.contains_key(&key))
     }
 
-    /// Removes everything (keeps the table's allocation).
+    /// Removes everything (keeps the table's and the slots' allocations).
     pub fn clear(&mut self) {
         self.voxels.clear();
+        self.slots.clear();
         self.point_count = 0;
     }
+}
+
+/// A hint to load the cache line at `p` (nothing on other targets).
+#[inline(always)]
+fn prefetch_line(p: *const u8) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: prefetching has no effect on memory and does not fault on any address.
+    unsafe {
+        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(p.cast());
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = p;
 }
 
 /// Current pruning bound: the k-th best squared distance, or `max_d2` while fewer than k.
@@ -651,19 +893,18 @@ mod tests {
         let n = map.insert(&line);
         // Greedy along a line with step 0.001 keeps one point every 0.1 m: x = 0, 0.1, ...
         assert!((9..=11).contains(&n), "stored {n}");
-        for v in map.voxels.values() {
-            for (i, a) in v.points.iter().enumerate() {
-                for b in &v.points[i + 1..] {
+        for &v in map.voxels.values() {
+            let points: Vec<DVec3> = map.points_of(v).copied().collect();
+            for (i, a) in points.iter().enumerate() {
+                for b in &points[i + 1..] {
                     assert!(a.distance(*b) >= 0.1 - 1e-12);
                 }
             }
         }
         // Re-inserting the same points stores nothing.
         assert_eq!(map.insert(&line), 0);
-        // Capacity is reserved once per voxel.
-        for v in map.voxels.values() {
-            assert_eq!(v.points.capacity(), 100);
-        }
+        // Room is reserved once per voxel.
+        assert_eq!(map.slots.stride, 100);
     }
 
     #[test]
@@ -707,7 +948,7 @@ mod tests {
         for k in map.voxels.keys() {
             assert!(map.centre_of(*k).distance(center) <= radius);
         }
-        let counted: usize = map.voxels.values().map(|v| v.points.len()).sum();
+        let counted: usize = map.voxels.values().map(|&v| map.points_of(v).count()).sum();
         assert_eq!(map.point_count(), counted);
         // Idempotent.
         assert_eq!(map.remove_far(center, radius), 0);
@@ -749,7 +990,7 @@ mod tests {
         let survivors: Vec<i32> = (50..100).filter(|&i| has(i)).collect();
         assert_eq!(survivors, (80..100).collect::<Vec<_>>());
         assert_eq!(map.voxel_count(), 50 + 20 + 30);
-        let counted: usize = map.voxels.values().map(|v| v.points.len()).sum();
+        let counted: usize = map.voxels.values().map(|&v| map.points_of(v).count()).sum();
         assert_eq!(map.point_count(), counted);
 
         // Long run: the bound always holds.
