@@ -17,13 +17,28 @@ fn a_replayed_flight_gives_every_stages_latency() {
     let t = Duration::from_secs(300);
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["sim", "record", "--scene", "building", "--duration", "4", "--out", path_str(&flight)],
+        &[
+            "sim",
+            "record",
+            "--scene",
+            "building",
+            "--duration",
+            "4",
+            "--out",
+            path_str(&flight),
+        ],
         t,
     );
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["bench", "latency", path_str(&flight), "--report", path_str(&report)],
+        &[
+            "bench",
+            "latency",
+            path_str(&flight),
+            "--report",
+            path_str(&report),
+        ],
         t,
     );
     assert_eq!(code, 0, "{stdout}\n{stderr}");
@@ -31,7 +46,14 @@ fn a_replayed_flight_gives_every_stages_latency() {
     let r: serde_json::Value = serde_json::from_str(&text).expect("JSON");
     assert_eq!(r["scans_in_flight"], 40, "{text}");
     assert_eq!(r["dropped_scans"], 0, "{text}");
-    for stage in ["ingest", "lio", "panorama", "uncertainty", "controller", "scan_to_command"] {
+    for stage in [
+        "ingest",
+        "lio",
+        "panorama",
+        "uncertainty",
+        "controller",
+        "scan_to_command",
+    ] {
         let l = &r["latency_us"][stage];
         assert!(l["n"].as_u64().unwrap_or(0) >= 40, "{stage}: {text}");
         let (p50, p99, max) = (l["p50"].as_u64(), l["p99"].as_u64(), l["max"].as_u64());
@@ -66,13 +88,32 @@ fn a_stress_run_reports_its_load_and_loses_no_scan() {
     let t = Duration::from_secs(300);
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["sim", "record", "--scene", "building", "--duration", "3", "--out", path_str(&flight)],
+        &[
+            "sim",
+            "record",
+            "--scene",
+            "building",
+            "--duration",
+            "3",
+            "--out",
+            path_str(&flight),
+        ],
         t,
     );
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["bench", "stress", path_str(&flight), "--cpus", "0", "--load", "1", "--report", path_str(&report)],
+        &[
+            "bench",
+            "stress",
+            path_str(&flight),
+            "--cpus",
+            "0",
+            "--load",
+            "1",
+            "--report",
+            path_str(&report),
+        ],
         t,
     );
     assert_eq!(code, 0, "{stdout}\n{stderr}");

@@ -29,12 +29,28 @@ fn check_flight(out: &std::path::Path, stdout: &str, mode: &str) {
     assert!(scans >= 39, "{mode}: {scans} scans\n{text}");
     assert_eq!(summary["dropped"], 0, "{mode}: dropped scans\n{text}");
     let rmse = summary["ape_rmse_m"].as_f64().expect("an APE");
-    assert!(rmse.is_finite() && rmse < 0.05, "{mode}: APE rmse {rmse} m\n{text}");
-    assert!(summary["length_m"].as_f64().expect("length") > 2.0, "{text}");
-    for stage in ["ingest", "lio", "panorama", "uncertainty", "controller", "scan_to_command"] {
+    assert!(
+        rmse.is_finite() && rmse < 0.05,
+        "{mode}: APE rmse {rmse} m\n{text}"
+    );
+    assert!(
+        summary["length_m"].as_f64().expect("length") > 2.0,
+        "{text}"
+    );
+    for stage in [
+        "ingest",
+        "lio",
+        "panorama",
+        "uncertainty",
+        "controller",
+        "scan_to_command",
+    ] {
         let latency = &summary["latency_us"][stage];
         let n = latency["n"].as_u64().unwrap_or(0);
-        assert!(n + 1 >= scans, "{mode}: {stage} latency has {n} samples of {scans}\n{text}");
+        assert!(
+            n + 1 >= scans,
+            "{mode}: {stage} latency has {n} samples of {scans}\n{text}"
+        );
         assert!(latency["p50"].as_u64().unwrap_or(0) <= latency["max"].as_u64().unwrap_or(0));
     }
     assert!(stdout.contains("APE (se3): rmse"), "{stdout}");
@@ -47,7 +63,14 @@ fn a_lockstep_flight_writes_its_report() {
     let domain = Domain::new("flylock", Delivery::Realtime);
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["fly", "--lockstep", "--duration", "4", "--out", path_str(&out)],
+        &[
+            "fly",
+            "--lockstep",
+            "--duration",
+            "4",
+            "--out",
+            path_str(&out),
+        ],
         Duration::from_secs(300),
     );
     assert_eq!(code, 0, "{stdout}\n{stderr}");
@@ -76,9 +99,18 @@ fn a_bad_policy_is_named_with_the_valid_ones() {
     let domain = Domain::new("flybad", Delivery::Realtime);
     let (code, stdout, stderr) = run_aeos(
         &domain,
-        &["fly", "--policy", "sideways", "--out", path_str(&dir.path().join("x"))],
+        &[
+            "fly",
+            "--policy",
+            "sideways",
+            "--out",
+            path_str(&dir.path().join("x")),
+        ],
         Duration::from_secs(60),
     );
     assert_ne!(code, 0, "{stdout}");
-    assert!(stderr.contains("sideways") && stderr.contains("fixed-fast"), "{stderr}");
+    assert!(
+        stderr.contains("sideways") && stderr.contains("fixed-fast"),
+        "{stderr}"
+    );
 }

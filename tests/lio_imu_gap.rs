@@ -50,7 +50,11 @@ fn a_gap_in_the_imu_is_survived() {
                         let t = e.time_ns as f64 * 1e-9;
                         estimate.push(TumSample {
                             time_s: t,
-                            position: DVec3::new(e.state.position.x, e.state.position.y, e.state.position.z),
+                            position: DVec3::new(
+                                e.state.position.x,
+                                e.state.position.y,
+                                e.state.position.z,
+                            ),
                             orientation: DQuat::from_xyzw(q.i, q.j, q.k, q.w),
                         });
                         let pose = truth_of.pose_at(e.time_ns);
@@ -68,12 +72,19 @@ fn a_gap_in_the_imu_is_survived() {
             }
         }
     }
-    assert!(estimate.len() + failed >= 98, "{} poses, {failed} failed", estimate.len());
+    assert!(
+        estimate.len() + failed >= 98,
+        "{} poses, {failed} failed",
+        estimate.len()
+    );
     assert!(failed <= 3, "{failed} scans failed around the gap");
     assert_eq!(lio.imu_errors(), 1, "the gap is reported once");
     let (ape, alignment) = ape_se3_or_origin(&truth, &estimate);
     let ape = ape.expect("an APE");
-    eprintln!("APE ({alignment}) over the flight with a 0.3 s IMU gap: rmse {:.4} m, max {:.4} m", ape.rmse, ape.max);
+    eprintln!(
+        "APE ({alignment}) over the flight with a 0.3 s IMU gap: rmse {:.4} m, max {:.4} m",
+        ape.rmse, ape.max
+    );
     assert!(ape.rmse < 0.05, "rmse {} m", ape.rmse);
     let last = ape.per_pair.last().expect("pairs").3;
     assert!(last < 0.05, "final error {last} m: not back on track");

@@ -39,7 +39,9 @@ fn lockstep_odometry(log: &FlightLog) -> Vec<Odometry> {
         assert!(buf.fill(record.kind, &record.data));
         match record.kind {
             MessageKind::RawImu => {
-                chain.push_raw_imu(buf.view::<RawImu>().expect("imu")).expect("imu");
+                chain
+                    .push_raw_imu(buf.view::<RawImu>().expect("imu"))
+                    .expect("imu");
             }
             MessageKind::RawEncoder => {
                 chain
@@ -66,7 +68,13 @@ fn process_pipeline_and_lockstep_give_the_same_odometry() {
     let (code, stdout, stderr) = run_aeos(
         &domain,
         &[
-            "sim", "record", "--scene", "building", "--duration", "6", "--out",
+            "sim",
+            "record",
+            "--scene",
+            "building",
+            "--duration",
+            "6",
+            "--out",
             path_str(&flight),
         ],
         t,
@@ -79,16 +87,27 @@ fn process_pipeline_and_lockstep_give_the_same_odometry() {
     let mut ingest = domain.spawn(&["service", "ingest"]);
     let mut lio = domain.spawn(&["service", "lio"]);
     let mut recorder = domain.spawn(&[
-        "record", "--out", path_str(&recorded), "--topics", "lio/odometry",
+        "record",
+        "--out",
+        path_str(&recorded),
+        "--topics",
+        "lio/odometry",
     ]);
     wait_until("ingest, lio and the recorder report", t, || {
         let up = status.poll();
-        ["ingest", "lio", "record"].iter().all(|name| up.contains_key(*name))
+        ["ingest", "lio", "record"]
+            .iter()
+            .all(|name| up.contains_key(*name))
     });
     let (code, replay_out, stderr) = run_aeos(
         &domain,
         &[
-            "replay", path_str(&flight), "--max", "--wait-subscribers", "1", "--topics",
+            "replay",
+            path_str(&flight),
+            "--max",
+            "--wait-subscribers",
+            "1",
+            "--topics",
             "sensor/lidar,sensor/imu,sensor/encoder",
         ],
         t,

@@ -35,7 +35,11 @@ pub enum ScanBenchError {
 /// p50, p99 and max of a sample of times (nearest rank).
 pub fn percentiles(mut ms: Vec<f64>) -> Millis {
     if ms.is_empty() {
-        return Millis { p50: f64::NAN, p99: f64::NAN, max: f64::NAN };
+        return Millis {
+            p50: f64::NAN,
+            p99: f64::NAN,
+            max: f64::NAN,
+        };
     }
     ms.sort_by(f64::total_cmp);
     let at = |q: f64| ms[((ms.len() as f64 - 1.0) * q).round() as usize];

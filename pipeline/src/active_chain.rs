@@ -4,7 +4,9 @@
 use aeos_controller::{Controller, ControllerConfig, ControllerError, StepReport};
 use aeos_panorama::{BuildStats, PanoramaBuilder, PanoramaConfig, PanoramaError};
 use aeos_types::{MotorCommand, Odometry, Panorama, RegisteredScan, Stage, UncertaintyProfile};
-use aeos_uncertainty::{SampleStats, SensorFov, UncertaintyConfig, UncertaintyError, UncertaintySampler};
+use aeos_uncertainty::{
+    SampleStats, SensorFov, UncertaintyConfig, UncertaintyError, UncertaintySampler,
+};
 
 use crate::stages::{build_panorama, control, sample_uncertainty};
 

@@ -35,7 +35,9 @@ pub fn sample_uncertainty(
     seq: u64,
     out: &mut UncertaintyProfile,
 ) -> Result<SampleStats, UncertaintyError> {
-    let prior = prior_from.map(PriorInformation::from_odometry).transpose()?;
+    let prior = prior_from
+        .map(PriorInformation::from_odometry)
+        .transpose()?;
     let stats = sampler.sample(panorama, rotor_angle, prior.as_ref(), out)?;
     out.trace = Trace::derived(&panorama.trace, seq);
     Ok(stats)

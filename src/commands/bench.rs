@@ -53,7 +53,11 @@ pub enum BenchCommand {
         #[arg(long, value_delimiter = ',')]
         scenes: Vec<String>,
         /// Policies, comma-separated.
-        #[arg(long, value_delimiter = ',', default_value = "fixed-slow,fixed-fast,random,mpc")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "fixed-slow,fixed-fast,random,mpc"
+        )]
         policies: Vec<String>,
         /// mid360-tilted or narrow70.
         #[arg(long, default_value = "mid360-tilted")]
@@ -206,7 +210,8 @@ fn policies_table(
                 seed,
             };
             let dir = out.join(kind.name()).join(policy.to_string());
-            let summary = crate::commands::fly::fly_lockstep_summary(&flight, *policy, seconds, &dir)?;
+            let summary =
+                crate::commands::fly::fly_lockstep_summary(&flight, *policy, seconds, &dir)?;
             row.push((summary.ape_rmse_m, summary.mean_rotor_speed_rad_s));
             summaries.push(summary);
             bar.inc(1);
@@ -225,7 +230,10 @@ fn policies_table(
             .enumerate()
             .map(|(i, (ape, speed))| {
                 sums[i] += ape.unwrap_or(f64::NAN);
-                format!("{} ({speed:.1})", ape.map_or("n/a".into(), |a| format!("{a:.3}")))
+                format!(
+                    "{} ({speed:.1})",
+                    ape.map_or("n/a".into(), |a| format!("{a:.3}"))
+                )
             })
             .collect();
         println!("| {scene} | {} |", cells.join(" | "));
@@ -236,6 +244,9 @@ fn policies_table(
         .collect();
     println!("| mean | {} |", means.join(" | "));
     std::fs::create_dir_all(out)?;
-    std::fs::write(out.join("policies.json"), serde_json::to_string_pretty(&summaries)?)?;
+    std::fs::write(
+        out.join("policies.json"),
+        serde_json::to_string_pretty(&summaries)?,
+    )?;
     Ok(ExitCode::SUCCESS)
 }

@@ -97,11 +97,24 @@ pub fn run_with_stress(
         replay.extend(["--speed".to_string(), args.speed.to_string()]);
     }
     replay.extend(
-        ["--restamp", "--wait-subscribers", "1", "--topics", "sensor/lidar,sensor/imu,sensor/encoder"]
-            .map(String::from),
+        [
+            "--restamp",
+            "--wait-subscribers",
+            "1",
+            "--topics",
+            "sensor/lidar,sensor/imu,sensor/encoder",
+        ]
+        .map(String::from),
     );
-    let record = ["record", "--out", &recorded.display().to_string(), "--topics", "lio/odometry,control/motor", "--no-views"]
-        .map(String::from);
+    let record = [
+        "record",
+        "--out",
+        &recorded.display().to_string(),
+        "--topics",
+        "lio/odometry,control/motor",
+        "--no-views",
+    ]
+    .map(String::from);
     let (_, config_path) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let mut table: toml::Table = match &config_path {
         Some(path) => toml::from_str(&std::fs::read_to_string(path)?)
@@ -112,7 +125,10 @@ pub fn run_with_stress(
     let services: Vec<toml::Value> = STAGES
         .iter()
         .map(|name| service_entry(name, None, false))
-        .chain([service_entry("record", Some(&record), false), service_entry("replay", Some(&replay), true)])
+        .chain([
+            service_entry("record", Some(&record), false),
+            service_entry("replay", Some(&replay), true),
+        ])
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
     let path = args.report.join("onboard.toml");
@@ -128,9 +144,11 @@ pub fn run_with_stress(
     }
     let bar = ProgressBar::new(scans_in_flight.max(1));
     bar.set_style(
-        ProgressStyle::with_template("{spinner} replaying [{bar:30}] {pos}/{len} commands ({elapsed})")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{spinner} replaying [{bar:30}] {pos}/{len} commands ({elapsed})",
+        )
+        .unwrap_or_else(|_| ProgressStyle::default_bar())
+        .progress_chars("=> "),
     );
     let mut tick = |statuses: &StatusTable| {
         if let Some(s) = statuses.get("controller") {
@@ -149,7 +167,11 @@ pub fn run_with_stress(
     ran?;
     bar.finish_and_clear();
 
-    let period_us = if args.max { None } else { Some((100_000.0 / args.speed) as u64) };
+    let period_us = if args.max {
+        None
+    } else {
+        Some((100_000.0 / args.speed) as u64)
+    };
     let mut latencies = StageLatencies::new(period_us, Some(period_us.unwrap_or(100_000)));
     let (mut odometry, mut commands) = (0u64, 0u64);
     let log = FlightLog::open(&recorded)?;
@@ -166,7 +188,11 @@ pub fn run_with_stress(
     }
     let report = LatencyReport {
         flight: flight_path,
-        speed: if args.max { "max".into() } else { format!("{}x", args.speed) },
+        speed: if args.max {
+            "max".into()
+        } else {
+            format!("{}x", args.speed)
+        },
         scans_in_flight,
         odometry,
         commands,
@@ -178,14 +204,20 @@ pub fn run_with_stress(
         latency_us: latencies.summary(),
         stress: stress_applied,
     };
-    std::fs::write(args.report.join("report.json"), serde_json::to_string_pretty(&report)?)?;
+    std::fs::write(
+        args.report.join("report.json"),
+        serde_json::to_string_pretty(&report)?,
+    )?;
     let markdown = to_markdown(&report);
     std::fs::write(args.report.join("report.md"), &markdown)?;
     if let Err(e) = draw(&report, &args.report.join("latency.png")) {
         tracing::warn!("latency.png not drawn: {e:#}");
     }
     println!("{markdown}");
-    println!("wrote {}/{{report.json, report.md, latency.png}}", args.report.display());
+    println!(
+        "wrote {}/{{report.json, report.md, latency.png}}",
+        args.report.display()
+    );
     Ok(std::process::ExitCode::SUCCESS)
 }
 
@@ -196,7 +228,11 @@ fn to_markdown(r: &LatencyReport) -> String {
             s.cpus,
             s.cpu_hogs,
             s.memory_hogs,
-            if s.realtime { "SCHED_FIFO" } else { "normal priority" }
+            if s.realtime {
+                "SCHED_FIFO"
+            } else {
+                "normal priority"
+            }
         )
     });
     let mut s = format!(
@@ -205,7 +241,14 @@ fn to_markdown(r: &LatencyReport) -> String {
         r.log_seconds, r.wall_seconds, r.times_real_time
     );
     s.push_str("| stage | n | p50 us | p90 us | p99 us | p99.9 us | max us |\n|---|---:|---:|---:|---:|---:|---:|\n");
-    let order = ["ingest", "lio", "panorama", "uncertainty", "controller", END_TO_END];
+    let order = [
+        "ingest",
+        "lio",
+        "panorama",
+        "uncertainty",
+        "controller",
+        END_TO_END,
+    ];
     for name in order {
         if let Some(l) = r.latency_us.get(name) {
             s.push_str(&format!(
@@ -220,16 +263,34 @@ fn to_markdown(r: &LatencyReport) -> String {
 /// One row per stage: dots at p50, p90, p99, p99.9 and max on a log time axis
 /// (10 us .. 1 s), darker for higher percentiles.
 fn draw(r: &LatencyReport, path: &Path) -> anyhow::Result<()> {
-    let order = ["ingest", "lio", "panorama", "uncertainty", "controller", END_TO_END];
+    let order = [
+        "ingest",
+        "lio",
+        "panorama",
+        "uncertainty",
+        "controller",
+        END_TO_END,
+    ];
     let (width, row) = (900.0, 40.0);
-    let mut canvas = Canvas::fit((0.0, 0.0), (width, row * order.len() as f64), 900, [250, 250, 250]);
+    let mut canvas = Canvas::fit(
+        (0.0, 0.0),
+        (width, row * order.len() as f64),
+        900,
+        [250, 250, 250],
+    );
     let x = |us: u64| ((us.max(10) as f64).log10() - 1.0) / 5.0 * width;
     for decade in 1..=6 {
         let at = (decade - 1) as f64 / 5.0 * width;
-        canvas.polyline(&[(at, 0.0), (at, row * order.len() as f64)], 0, [200, 200, 200]);
+        canvas.polyline(
+            &[(at, 0.0), (at, row * order.len() as f64)],
+            0,
+            [200, 200, 200],
+        );
     }
     for (i, name) in order.iter().enumerate() {
-        let Some(l) = r.latency_us.get(*name) else { continue };
+        let Some(l) = r.latency_us.get(*name) else {
+            continue;
+        };
         let y = row * (order.len() - i) as f64 - row / 2.0;
         canvas.polyline(&[(x(l.p50), y), (x(l.max), y)], 1, [120, 120, 120]);
         for (k, v) in [l.p50, l.p90, l.p99, l.p999, l.max].into_iter().enumerate() {

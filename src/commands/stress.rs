@@ -86,13 +86,18 @@ fn pin_to(cpus: &[usize]) -> anyhow::Result<()> {
     // SAFETY: pid 0 is this thread; the set is valid.
     let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
     if rc != 0 {
-        anyhow::bail!("--cpus {cpus:?}: cannot pin: {}", std::io::Error::last_os_error());
+        anyhow::bail!(
+            "--cpus {cpus:?}: cannot pin: {}",
+            std::io::Error::last_os_error()
+        );
     }
     Ok(())
 }
 
 fn set_fifo(priority: i32) -> bool {
-    let param = libc::sched_param { sched_priority: priority };
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
     // SAFETY: pid 0 is this thread; param is valid.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
     if rc != 0 {

@@ -1,13 +1,12 @@
 use std::time::Duration;
 
-use aeos_bus::{monotonic_ns, Bus, ServiceCounters, StatusReporter, Wake};
+use aeos_bus::{monotonic_ns, Bus, ServiceCounters, StatusReporter};
 use aeos_controller::{Controller, ControllerConfig};
 use aeos_pipeline::stages::control;
 use aeos_types::{Encoder, MotorCommand, Odometry, Panorama, Stage, UncertaintyProfile};
 
 use crate::services::error_log::ErrorLog;
-
-const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+use crate::services::stop_or_report;
 
 /// The controller process: one `control/motor` command per uncertainty profile, from the
 /// newest odometry, panorama (its network input) and encoder angle.
@@ -54,7 +53,15 @@ pub fn run(bus: &Bus, config: ControllerConfig) -> anyhow::Result<()> {
                 let seq = commands.stats().sent;
                 let sent = commands.loan_zeroed().and_then(|mut out| {
                     let panorama = have_panorama.then_some(&*panorama);
-                    match control(&mut controller, odometry, Some(profile), panorama, rotor_angle, seq, &mut out) {
+                    match control(
+                        &mut controller,
+                        odometry,
+                        Some(profile),
+                        panorama,
+                        rotor_angle,
+                        seq,
+                        &mut out,
+                    ) {
                         Ok(_) => {
                             out.trace.stamp(Stage::Controller, monotonic_ns());
                             out.send().map(|_| ())
@@ -84,12 +91,10 @@ pub fn run(bus: &Bus, config: ControllerConfig) -> anyhow::Result<()> {
             sequence_gaps: p.gaps,
             input_errors: errors.count(),
         };
-        if wake == Wake::Stop {
-            status.report(&counters);
-            std::thread::sleep(SHUTDOWN_LINGER);
-            tracing::info!("controller: stopped ({} commands out)", c.sent);
+        if stop_or_report(wake, &mut status, &counters, "controller", || {
+            format!("{} commands out", c.sent)
+        }) {
             return Ok(());
         }
-        status.maybe_report(&counters);
     }
 }

@@ -1,14 +1,14 @@
 use std::time::Duration;
 
-use aeos_bus::{monotonic_ns, Bus, BusError, Publisher, ServiceCounters, StatusReporter, Subscriber, Wake};
+use aeos_bus::{
+    monotonic_ns, Bus, BusError, Publisher, ServiceCounters, StatusReporter, Subscriber,
+};
 use aeos_lio::odometry::{Lio, LioConfig};
 use aeos_lio::wire::{write_odometry, write_registered};
 use aeos_types::{Imu, LidarScan, Odometry, RegisteredScan, Stage, Trace};
 
 use crate::services::error_log::ErrorLog;
-
-/// Time the publishers stay up after the last messages at shutdown.
-const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+use crate::services::stop_or_report;
 
 /// The LIO process: `imu` and `lidar/scan` in, `lio/odometry` and `lio/registered` out.
 ///
@@ -44,17 +44,11 @@ pub fn run(bus: &Bus, config: LioConfig) -> anyhow::Result<()> {
             }
         }
         let counters = shell.counters(&imu, &scans);
-        if wake == Wake::Stop {
-            status.report(&counters);
-            std::thread::sleep(SHUTDOWN_LINGER);
-            tracing::info!(
-                "lio: stopped ({} odometry out, {} bad inputs)",
-                shell.odometry.stats().sent,
-                shell.errors.count()
-            );
+        if stop_or_report(wake, &mut status, &counters, "lio", || {
+            format!("{} odometry out", shell.odometry.stats().sent)
+        }) {
             return Ok(());
         }
-        status.maybe_report(&counters);
     }
 }
 
@@ -95,7 +89,11 @@ impl LioShell {
     ) -> Result<(), BusError> {
         let seq = self.odometry.stats().sent;
         let mut registered = self.registered.loan_zeroed()?;
-        write_registered(estimate.time_ns, self.lio.registered_points(), &mut registered);
+        write_registered(
+            estimate.time_ns,
+            self.lio.registered_points(),
+            &mut registered,
+        );
         registered.trace = Trace::derived(&scan.trace, seq);
         registered.trace.stamp(Stage::Lio, monotonic_ns());
         registered.send()?;

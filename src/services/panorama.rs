@@ -1,13 +1,12 @@
 use std::time::Duration;
 
-use aeos_bus::{monotonic_ns, Bus, BusError, ServiceCounters, StatusReporter, Wake};
+use aeos_bus::{monotonic_ns, Bus, BusError, ServiceCounters, StatusReporter};
 use aeos_panorama::{PanoramaBuilder, PanoramaConfig};
 use aeos_pipeline::stages::build_panorama;
 use aeos_types::{Odometry, Panorama, RegisteredScan, Stage};
 
 use crate::services::error_log::ErrorLog;
-
-const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+use crate::services::stop_or_report;
 
 /// The panorama process: `lio/registered` and `lio/odometry` in, `map/panorama` out, one
 /// panorama per odometry message. The registered topic is drained again before each
@@ -64,12 +63,10 @@ pub fn run(bus: &Bus, config: PanoramaConfig) -> anyhow::Result<()> {
             sequence_gaps: r.gaps + o.gaps,
             input_errors: errors.count(),
         };
-        if wake == Wake::Stop {
-            status.report(&counters);
-            std::thread::sleep(SHUTDOWN_LINGER);
-            tracing::info!("panorama: stopped ({} panoramas out)", p.sent);
+        if stop_or_report(wake, &mut status, &counters, "panorama", || {
+            format!("{} panoramas out", p.sent)
+        }) {
             return Ok(());
         }
-        status.maybe_report(&counters);
     }
 }

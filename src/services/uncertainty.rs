@@ -1,13 +1,12 @@
 use std::time::Duration;
 
-use aeos_bus::{monotonic_ns, Bus, BusError, ServiceCounters, StatusReporter, Wake};
+use aeos_bus::{monotonic_ns, Bus, BusError, ServiceCounters, StatusReporter};
 use aeos_pipeline::stages::sample_uncertainty;
 use aeos_types::{Encoder, Panorama, Stage, UncertaintyProfile};
 use aeos_uncertainty::{SensorFov, UncertaintyConfig, UncertaintySampler};
 
 use crate::services::error_log::ErrorLog;
-
-const SHUTDOWN_LINGER: Duration = Duration::from_millis(300);
+use crate::services::stop_or_report;
 
 /// The uncertainty process: `map/panorama` in, `control/uncertainty` out, with the profile
 /// starting at the newest encoder angle.
@@ -57,12 +56,10 @@ pub fn run(bus: &Bus, config: UncertaintyConfig, fov: SensorFov) -> anyhow::Resu
             sequence_gaps: i.gaps,
             input_errors: errors.count(),
         };
-        if wake == Wake::Stop {
-            status.report(&counters);
-            std::thread::sleep(SHUTDOWN_LINGER);
-            tracing::info!("uncertainty: stopped ({} profiles out)", o.sent);
+        if stop_or_report(wake, &mut status, &counters, "uncertainty", || {
+            format!("{} profiles out", o.sent)
+        }) {
             return Ok(());
         }
-        status.maybe_report(&counters);
     }
 }

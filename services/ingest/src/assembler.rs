@@ -197,7 +197,8 @@ impl ScanAssembler {
     fn is_closed(&self, slot: usize) -> bool {
         let scan = &self.slots[slot];
         scan.closed_early
-            || self.end_time_ns(scan.index) <= self.watermark_ns.saturating_add(self.completion_gap_ns)
+            || self.end_time_ns(scan.index)
+                <= self.watermark_ns.saturating_add(self.completion_gap_ns)
     }
 
     fn is_ready(&self, slot: usize, encoder_newest_ns: Option<u64>) -> bool {

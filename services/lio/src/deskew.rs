@@ -352,7 +352,13 @@ pub fn deskew(
     // coordinates cancel before they are rotated.
     let reference = reference.map(|(p, _)| (p.rotation.inverse(), p.translation));
     let knots = reference.and_then(|reference| {
-        Knots::new(motion, reference, extrinsics, scan.start_time_ns, scan.end_time_ns)
+        Knots::new(
+            motion,
+            reference,
+            extrinsics,
+            scan.start_time_ns,
+            scan.end_time_ns,
+        )
     });
 
     let rotor_from_lidar = Affine::from(extrinsics.rotor_from_lidar);
@@ -402,7 +408,9 @@ fn exact_point(
     p_motor_base: DVec3,
     cache: &mut SegmentCache,
 ) -> (DVec3, bool) {
-    let p_body_t = extrinsics.body_from_motor_base.transform_point(p_motor_base);
+    let p_body_t = extrinsics
+        .body_from_motor_base
+        .transform_point(p_motor_base);
     match (reference, motion.pose_at_cached(t_j, cache)) {
         (Some((ref_from_world_rotation, world_origin_ref)), Some((world_from_body_t, e))) => {
             // T_WB(ref)^-1 * T_WB(t) * p = R_ref^-1 (R_t p + r_t - r_ref).
@@ -544,14 +552,14 @@ fn sin_cos(theta: f64) -> (f64, f64) {
     let q = quadrant as f64;
     let r = (theta - q * PIO2_HI) - q * PIO2_LO;
     let r2 = r * r;
-    let sin = r
-        + r * r2
-            * (-1.0 / 6.0
-                + r2 * (1.0 / 120.0
-                    + r2 * (-1.0 / 5040.0
-                        + r2 * (1.0 / 362_880.0
-                            + r2 * (-1.0 / 39_916_800.0
-                                + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0)))))));
+    let sin = r + r
+        * r2
+        * (-1.0 / 6.0
+            + r2 * (1.0 / 120.0
+                + r2 * (-1.0 / 5040.0
+                    + r2 * (1.0 / 362_880.0
+                        + r2 * (-1.0 / 39_916_800.0
+                            + r2 * (1.0 / 6_227_020_800.0 + r2 * (-1.0 / 1_307_674_368_000.0)))))));
     let cos = 1.0
         + r2 * (-0.5
             + r2 * (1.0 / 24.0
@@ -807,7 +815,10 @@ mod tests {
             let theta = i as f64 * 0.000_731 * PI;
             let (s, c) = sin_cos(theta);
             let (s_ref, c_ref) = theta.sin_cos();
-            assert!((s - s_ref).abs() < 1e-14 && (c - c_ref).abs() < 1e-14, "{theta}");
+            assert!(
+                (s - s_ref).abs() < 1e-14 && (c - c_ref).abs() < 1e-14,
+                "{theta}"
+            );
         }
         assert_eq!(sin_cos(1e7), 1e7f64.sin_cos());
     }

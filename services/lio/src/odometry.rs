@@ -135,7 +135,10 @@ impl Lio {
 
     /// The last processed scan, deskewed, in the world frame at its estimated pose.
     pub fn registered_points(&self) -> impl Iterator<Item = DVec3> + '_ {
-        let pose = self.propagator.as_ref().map_or(Iso3::IDENTITY, |p| iso(&p.state));
+        let pose = self
+            .propagator
+            .as_ref()
+            .map_or(Iso3::IDENTITY, |p| iso(&p.state));
         self.deskewed.iter().map(move |p| pose.transform_point(*p))
     }
 

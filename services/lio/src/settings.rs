@@ -80,11 +80,19 @@ mod tests {
             sensor: "velodyne".into(),
             ..LioSettings::default()
         };
-        assert!(unknown.to_config().unwrap_err().to_string().contains("velodyne"));
+        assert!(unknown
+            .to_config()
+            .unwrap_err()
+            .to_string()
+            .contains("velodyne"));
         let negative = LioSettings {
             scan_voxel_m: -1.0,
             ..LioSettings::default()
         };
-        assert!(negative.to_config().unwrap_err().to_string().contains("scan_voxel_m"));
+        assert!(negative
+            .to_config()
+            .unwrap_err()
+            .to_string()
+            .contains("scan_voxel_m"));
     }
 }

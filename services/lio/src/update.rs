@@ -210,9 +210,19 @@ fn find_planes(
             if let Some((_, next)) = picked.peek() {
                 map.prefetch_nearby(*next);
             }
-            map.knn_nearby(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);
+            map.knn_nearby(
+                query,
+                config.plane_points,
+                config.max_neighbour_distance,
+                &mut scratch.neighbours,
+            );
         } else {
-            map.knn(query, config.plane_points, config.max_neighbour_distance, &mut scratch.neighbours);
+            map.knn(
+                query,
+                config.plane_points,
+                config.max_neighbour_distance,
+                &mut scratch.neighbours,
+            );
         }
         if scratch.neighbours.len() < config.plane_points {
             continue;
@@ -288,7 +298,11 @@ pub fn smallest_eigen(a: &Matrix3<f64>) -> Option<(f64, f64, Vector3<f64>)> {
     let smallest = q + 2.0 * p * (phi + 2.0 * std::f64::consts::FRAC_PI_3).cos();
     let middle = 3.0 * q - largest - smallest;
     let m = a - Matrix3::identity() * smallest;
-    let (r0, r1, r2) = (m.row(0).transpose(), m.row(1).transpose(), m.row(2).transpose());
+    let (r0, r1, r2) = (
+        m.row(0).transpose(),
+        m.row(1).transpose(),
+        m.row(2).transpose(),
+    );
     let candidates = [r0.cross(&r1), r0.cross(&r2), r1.cross(&r2)];
     let best = candidates
         .iter()
@@ -360,15 +374,23 @@ mod tests {
             let spread = Vector3::new(1.0, 0.5 + next(), 1e-4 * next().abs());
             let a = g * Matrix3::from_diagonal(&spread) * g.transpose();
             let eigen = SymmetricEigen::new(a);
-            let mut values: Vec<(f64, usize)> =
-                (0..3).map(|i| (eigen.eigenvalues[i], i)).collect();
+            let mut values: Vec<(f64, usize)> = (0..3).map(|i| (eigen.eigenvalues[i], i)).collect();
             values.sort_by(|x, y| x.0.total_cmp(&y.0));
             let (smallest, middle, normal) = smallest_eigen(&a).expect("distinct eigenvalues");
             let scale = values[2].0.abs().max(1e-12);
-            assert!((smallest - values[0].0).abs() < 1e-9 * scale, "{smallest} vs {values:?}");
-            assert!((middle - values[1].0).abs() < 1e-9 * scale, "{middle} vs {values:?}");
+            assert!(
+                (smallest - values[0].0).abs() < 1e-9 * scale,
+                "{smallest} vs {values:?}"
+            );
+            assert!(
+                (middle - values[1].0).abs() < 1e-9 * scale,
+                "{middle} vs {values:?}"
+            );
             let reference = eigen.eigenvectors.column(values[0].1).into_owned();
-            assert!(normal.dot(&reference).abs() > 1.0 - 1e-6, "{normal} vs {reference}");
+            assert!(
+                normal.dot(&reference).abs() > 1.0 - 1e-6,
+                "{normal} vs {reference}"
+            );
         }
     }
 }

@@ -63,7 +63,10 @@ pub fn fly(setup: LockstepFlight<'_>, log: &Path, bar: &ProgressBar) -> anyhow::
             }
         }
         for packet in frame.packets() {
-            packet_buf.fill(MessageKind::LidarPacket, &bytemuck::bytes_of(packet)[..packet.used_len()]);
+            packet_buf.fill(
+                MessageKind::LidarPacket,
+                &bytemuck::bytes_of(packet)[..packet.used_len()],
+            );
             let Some(stamped) = packet_buf.view_mut::<LidarPacket>() else {
                 continue;
             };
@@ -112,7 +115,11 @@ pub fn fly(setup: LockstepFlight<'_>, log: &Path, bar: &ProgressBar) -> anyhow::
     Ok(scans)
 }
 
-fn write<T: Message>(writer: &mut FlightWriter, buf: &mut MessageBuf, message: &T) -> anyhow::Result<()> {
+fn write<T: Message>(
+    writer: &mut FlightWriter,
+    buf: &mut MessageBuf,
+    message: &T,
+) -> anyhow::Result<()> {
     let kind = MessageKind::from_topic(T::TOPIC)
         .ok_or_else(|| anyhow::anyhow!("{} is not a logged topic", T::TOPIC))?;
     buf.fill(kind, &bytemuck::bytes_of(message)[..message.used_len()]);

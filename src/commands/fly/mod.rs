@@ -45,7 +45,10 @@ pub struct FlyArgs {
 
 pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     if !(args.duration > 0.0 && args.duration.is_finite()) {
-        anyhow::bail!("--duration must be a positive number of seconds, got {}", args.duration);
+        anyhow::bail!(
+            "--duration must be a positive number of seconds, got {}",
+            args.duration
+        );
     }
     let policy: aeos_controller::Policy = args
         .policy
@@ -68,10 +71,20 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
             .unwrap_or_else(|_| ProgressStyle::default_bar())
             .progress_chars("=> "),
     );
-    let mode = if args.lockstep { "lockstep" } else { "processes" };
+    let mode = if args.lockstep {
+        "lockstep"
+    } else {
+        "processes"
+    };
     bar.set_message(format!("{scene_name} {policy} {}", mode));
     if args.lockstep {
-        let setup = lockstep_setup(&config, &args.flight, policy, args.duration, args.initial_rotor_speed)?;
+        let setup = lockstep_setup(
+            &config,
+            &args.flight,
+            policy,
+            args.duration,
+            args.initial_rotor_speed,
+        )?;
         lockstep::fly(setup, &log, &bar)?;
     } else {
         if args.flight.map.is_some() || args.flight.motion.is_some() {
@@ -109,9 +122,18 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
     for (name, result) in [
-        ("trajectory.png", plots::trajectory(&series, &args.out.join("trajectory.png"))),
-        ("rotor.png", plots::rotor(&series, &args.out.join("rotor.png"))),
-        ("panorama.png", plots::panorama(&log, &series, &args.out.join("panorama.png"))),
+        (
+            "trajectory.png",
+            plots::trajectory(&series, &args.out.join("trajectory.png")),
+        ),
+        (
+            "rotor.png",
+            plots::rotor(&series, &args.out.join("rotor.png")),
+        ),
+        (
+            "panorama.png",
+            plots::panorama(&log, &series, &args.out.join("panorama.png")),
+        ),
     ] {
         if let Err(e) = result {
             tracing::warn!("{name} not drawn: {e:#}");
@@ -161,7 +183,10 @@ pub fn fly_lockstep_summary(
     let setup = lockstep_setup(&config, flight, policy, duration_s, 8.0)?;
     let log = out.join("flight.mcap");
     lockstep::fly(setup, &log, &ProgressBar::hidden())?;
-    let name = flight.scene.clone().unwrap_or_else(|| "road-tunnel".to_string());
+    let name = flight
+        .scene
+        .clone()
+        .unwrap_or_else(|| "road-tunnel".to_string());
     let labels = report::Labels {
         policy: &policy.to_string(),
         scene: &name,
@@ -169,7 +194,10 @@ pub fn fly_lockstep_summary(
         mode: "lockstep",
     };
     let (summary, _) = report::analyse(&log, out, labels)?;
-    std::fs::write(out.join("summary.json"), serde_json::to_string_pretty(&summary)?)?;
+    std::fs::write(
+        out.join("summary.json"),
+        serde_json::to_string_pretty(&summary)?,
+    )?;
     // A minute's log with the registered scans is hundreds of MB; the trajectories stay.
     std::fs::remove_file(&log).with_context(|| format!("cannot remove {}", log.display()))?;
     Ok(summary)

@@ -6,7 +6,9 @@ use std::path::Path;
 use aeos_panorama::{PanoramaBuilder, PanoramaConfig};
 use aeos_pipeline::stages::build_panorama;
 use aeos_replay::{FlightLog, MessageBuf};
-use aeos_types::{MessageKind, Odometry, Panorama, RegisteredScan, PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH};
+use aeos_types::{
+    MessageKind, Odometry, Panorama, RegisteredScan, PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH,
+};
 
 use super::report::FlightSeries;
 use crate::plots::canvas::{colormap, Canvas};
@@ -17,7 +19,11 @@ const GREY: [u8; 3] = [150, 150, 150];
 /// `trajectory.png`: the true path in grey, the aligned estimate coloured by its error
 /// (blue 0 to red at the largest error).
 pub fn trajectory(series: &FlightSeries, path: &Path) -> anyhow::Result<()> {
-    let xy: Vec<(f64, f64)> = series.truth.iter().map(|s| (s.position.x, s.position.y)).collect();
+    let xy: Vec<(f64, f64)> = series
+        .truth
+        .iter()
+        .map(|s| (s.position.x, s.position.y))
+        .collect();
     let (min, max) = bounds(&xy, 2.0);
     let mut canvas = Canvas::fit(min, max, 900, BACKGROUND);
     canvas.polyline(&xy, 2, GREY);
@@ -41,7 +47,12 @@ pub fn rotor(series: &FlightSeries, path: &Path) -> anyhow::Result<()> {
     canvas.polyline(&[(0.0, top + panel), (width, top + panel)], 0, GREY);
     for (t, angle, _) in &series.rotor {
         let wrapped = angle.rem_euclid(std::f64::consts::TAU);
-        canvas.dot(x(*t), top + wrapped / std::f64::consts::TAU * panel, 0, [40, 90, 200]);
+        canvas.dot(
+            x(*t),
+            top + wrapped / std::f64::consts::TAU * panel,
+            0,
+            [40, 90, 200],
+        );
     }
     let speed_max = 10.0;
     let y = |w: f64| (w / speed_max * 0.5 + 0.5) * panel;
@@ -75,7 +86,10 @@ pub fn panorama(log_path: &Path, series: &FlightSeries, path: &Path) -> anyhow::
         }
     }
     let Some(odometry) = last_odometry else {
-        anyhow::bail!("{} has no lio/odometry to draw a panorama at", log_path.display());
+        anyhow::bail!(
+            "{} has no lio/odometry to draw a panorama at",
+            log_path.display()
+        );
     };
     let mut pano: Box<Panorama> = bytemuck::zeroed_box();
     build_panorama(&mut builder, &odometry, 0, &mut pano)?;
@@ -96,7 +110,12 @@ pub fn panorama(log_path: &Path, series: &FlightSeries, path: &Path) -> anyhow::
     if let Some(profile) = &series.last_profile {
         let values = &profile.values[..(profile.len as usize).min(profile.values.len())];
         let worst = values.iter().copied().fold(1e-300, f64::max).ln();
-        let best = values.iter().copied().fold(f64::INFINITY, f64::min).max(1e-300).ln();
+        let best = values
+            .iter()
+            .copied()
+            .fold(f64::INFINITY, f64::min)
+            .max(1e-300)
+            .ln();
         let points: Vec<(f64, f64)> = values
             .iter()
             .enumerate()
@@ -124,5 +143,8 @@ fn bounds(points: &[(f64, f64)], margin: f64) -> ((f64, f64), (f64, f64)) {
     if !min.0.is_finite() {
         return ((0.0, 0.0), (1.0, 1.0));
     }
-    ((min.0 - margin, min.1 - margin), (max.0 + margin, max.1 + margin))
+    (
+        (min.0 - margin, min.1 - margin),
+        (max.0 + margin, max.1 + margin),
+    )
 }

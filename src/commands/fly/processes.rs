@@ -43,7 +43,12 @@ pub struct ProcessFlight<'a> {
 }
 
 /// Writes `DIR/onboard.toml` for the flight and runs it; `log` is the recorder's output.
-pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) -> anyhow::Result<()> {
+pub fn fly(
+    setup: ProcessFlight<'_>,
+    out: &Path,
+    log: &Path,
+    bar: &ProgressBar,
+) -> anyhow::Result<()> {
     let mut table = setup.base;
     let record = [
         "record".to_string(),
@@ -54,7 +59,11 @@ pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) 
     ];
     let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
         .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
-        .chain(std::iter::once(service_entry("record", Some(&record), false)))
+        .chain(std::iter::once(service_entry(
+            "record",
+            Some(&record),
+            false,
+        )))
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
     let section = |table: &mut toml::Table, name: &str| -> anyhow::Result<toml::Table> {
@@ -69,7 +78,10 @@ pub fn fly(setup: ProcessFlight<'_>, out: &Path, log: &Path, bar: &ProgressBar) 
     sim.insert("sensor".into(), setup.sensor.into());
     sim.insert("seed".into(), (setup.seed as i64).into());
     sim.insert("duration_s".into(), setup.duration_s.into());
-    sim.insert("initial_rotor_speed".into(), setup.initial_rotor_speed.into());
+    sim.insert(
+        "initial_rotor_speed".into(),
+        setup.initial_rotor_speed.into(),
+    );
     table.insert("sim".into(), sim.into());
     let mut lio = section(&mut table, "lio")?;
     lio.insert("sensor".into(), setup.sensor.into());

@@ -59,7 +59,11 @@ pub struct Labels<'a> {
 }
 
 /// Reads the flight, writes `estimate.tum` and `groundtruth.tum` into `out`.
-pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Result<(FlightSummary, FlightSeries)> {
+pub fn analyse(
+    log_path: &Path,
+    out: &Path,
+    labels: Labels<'_>,
+) -> anyhow::Result<(FlightSummary, FlightSeries)> {
     let log = FlightLog::open(log_path)?;
     let kinds = [
         MessageKind::GroundTruth,
@@ -105,7 +109,9 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
             }
             MessageKind::Encoder => {
                 if let Some(e) = buf.view::<Encoder>() {
-                    series.rotor.push((e.time_ns as f64 * 1e-9, e.angle, e.velocity));
+                    series
+                        .rotor
+                        .push((e.time_ns as f64 * 1e-9, e.angle, e.velocity));
                 }
             }
             MessageKind::UncertaintyProfile => {
@@ -115,7 +121,9 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
             }
             MessageKind::MotorCommand => {
                 if let Some(c) = buf.view::<MotorCommand>() {
-                    series.commands.push((c.time_ns as f64 * 1e-9, c.angular_velocity));
+                    series
+                        .commands
+                        .push((c.time_ns as f64 * 1e-9, c.angular_velocity));
                     latencies.add(c);
                 }
             }
@@ -123,10 +131,16 @@ pub fn analyse(log_path: &Path, out: &Path, labels: Labels<'_>) -> anyhow::Resul
         }
     }
     if problems > 0 {
-        tracing::warn!("{problems} unreadable record(s) in {} skipped", log_path.display());
+        tracing::warn!(
+            "{problems} unreadable record(s) in {} skipped",
+            log_path.display()
+        );
     }
     if series.truth.is_empty() {
-        anyhow::bail!("{} has no sim/ground_truth: nothing to evaluate against", log_path.display());
+        anyhow::bail!(
+            "{} has no sim/ground_truth: nothing to evaluate against",
+            log_path.display()
+        );
     }
     let poses = |samples: &[TumSample]| -> Vec<(f64, Pose)> {
         samples
