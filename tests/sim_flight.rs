@@ -40,8 +40,9 @@ fn a_recorded_simulated_flight_replays_through_ingest_with_the_true_rotor_angles
     let summary = FlightLog::open(&flight).expect("open").summary();
     assert!(summary.errors.is_empty(), "{:?}", summary.errors);
     let count = |topic: &str| summary.topics.get(topic).map(|t| t.messages).unwrap_or(0);
-    assert_eq!(count("sensor/imu"), 600);
-    assert_eq!(count("sensor/encoder"), 1200);
+    // 3 s at 200 Hz and 400 Hz, both ends included (a frame carries the sample at its end).
+    assert_eq!(count("sensor/imu"), 601);
+    assert_eq!(count("sensor/encoder"), 1201);
     assert_eq!(count("sensor/lidar"), 300);
     assert_eq!(count("sim/ground_truth"), 30);
 
