@@ -99,6 +99,10 @@ pub fn fly(
         // Its own domain, so that a flight never meets another run's services.
         bus.domain = format!("fly{}", std::process::id());
     }
+    if std::env::var_os("RUST_LOG").is_none() {
+        // The services' progress is the bar; their warnings still show.
+        std::env::set_var("RUST_LOG", "warn,iceoryx2=error");
+    }
     let mut tick = |statuses: &StatusTable| {
         if let Some(status) = statuses.get("controller") {
             bar.set_position(status.messages_out);
