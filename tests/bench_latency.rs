@@ -15,21 +15,7 @@ fn a_replayed_flight_gives_every_stages_latency() {
     let report = dir.path().join("report");
     let domain = Domain::new("latency", Delivery::Realtime);
     let t = Duration::from_secs(300);
-    let (code, stdout, stderr) = run_aeos(
-        &domain,
-        &[
-            "sim",
-            "record",
-            "--scene",
-            "building",
-            "--duration",
-            "4",
-            "--out",
-            path_str(&flight),
-        ],
-        t,
-    );
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    record_building_flight(&domain, 4, &flight);
     let (code, stdout, stderr) = run_aeos(
         &domain,
         &[
@@ -86,21 +72,7 @@ fn a_stress_run_reports_its_load_and_loses_no_scan() {
     let report = dir.path().join("stress");
     let domain = Domain::new("stress", Delivery::Realtime);
     let t = Duration::from_secs(300);
-    let (code, stdout, stderr) = run_aeos(
-        &domain,
-        &[
-            "sim",
-            "record",
-            "--scene",
-            "building",
-            "--duration",
-            "3",
-            "--out",
-            path_str(&flight),
-        ],
-        t,
-    );
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    record_building_flight(&domain, 3, &flight);
     let (code, stdout, stderr) = run_aeos(
         &domain,
         &[

@@ -15,21 +15,7 @@ fn a_recorded_flight_gives_a_trajectory_close_to_the_truth() {
     let out = dir.path().join("lio");
     let domain = Domain::new("lio", Delivery::Realtime);
     let t = Duration::from_secs(300);
-    let (code, stdout, stderr) = run_aeos(
-        &domain,
-        &[
-            "sim",
-            "record",
-            "--scene",
-            "building",
-            "--duration",
-            "10",
-            "--out",
-            path_str(&flight),
-        ],
-        t,
-    );
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    record_building_flight(&domain, 10, &flight);
     let (code, stdout, stderr) = run_aeos(
         &domain,
         &["lio", path_str(&flight), "--out", path_str(&out)],

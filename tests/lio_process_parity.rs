@@ -65,21 +65,7 @@ fn process_pipeline_and_lockstep_give_the_same_odometry() {
     let recorded = file_in(&dir, "odometry.mcap");
     let domain = Domain::new("parity", Delivery::Lossless);
     let t = Duration::from_secs(300);
-    let (code, stdout, stderr) = run_aeos(
-        &domain,
-        &[
-            "sim",
-            "record",
-            "--scene",
-            "building",
-            "--duration",
-            "6",
-            "--out",
-            path_str(&flight),
-        ],
-        t,
-    );
-    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    record_building_flight(&domain, 6, &flight);
     let expected = lockstep_odometry(&FlightLog::open(&flight).expect("open flight"));
     assert!(expected.len() >= 55, "{} odometry messages", expected.len());
 

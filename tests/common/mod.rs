@@ -295,3 +295,23 @@ pub fn replay_through_ingest_into_recorder(
     assert!(recorder.wait(t).success(), "{}", recorder.stderr_text());
     (recorder.stdout_text(), replay_out)
 }
+
+/// `aeos sim record` of the first `seconds` of the building flight into `out`.
+pub fn record_building_flight(domain: &Domain, seconds: u32, out: &Path) {
+    let seconds = seconds.to_string();
+    let (code, stdout, stderr) = run_aeos(
+        domain,
+        &[
+            "sim",
+            "record",
+            "--scene",
+            "building",
+            "--duration",
+            &seconds,
+            "--out",
+            path_str(out),
+        ],
+        Duration::from_secs(300),
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+}
