@@ -3,11 +3,12 @@ use std::path::PathBuf;
 /// Why a flight log could not be read or written. Each names the file and what is wrong.
 #[derive(Debug, thiserror::Error)]
 pub enum LogError {
-    #[error("{path}: {source}")]
+    // The I/O error is in the message and deliberately not a `source`, so that a printed
+    // error chain does not say it twice.
+    #[error("{path}: {error}")]
     Io {
         path: PathBuf,
-        #[source]
-        source: std::io::Error,
+        error: std::io::Error,
     },
     #[error("{path}: not a readable MCAP file: {reason}")]
     NotMcap { path: PathBuf, reason: String },

@@ -43,9 +43,9 @@ pub struct TopicSummary {
 
 impl FlightLog {
     pub fn open(path: &Path) -> Result<Self, LogError> {
-        let io = |source| LogError::Io {
+        let io = |error| LogError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         };
         let file = File::open(path).map_err(io)?;
         // SAFETY: the map is read-only; a log is not modified while it is replayed (a file

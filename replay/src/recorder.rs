@@ -63,9 +63,9 @@ pub fn record(bus: &Bus, options: &RecordOptions) -> Result<RecordReport, LogErr
     let writer_thread = std::thread::Builder::new()
         .name("mcap-writer".to_string())
         .spawn(move || write_loop(writer, from_recorder, to_pool, flush_every))
-        .map_err(|source| LogError::Io {
+        .map_err(|error| LogError::Io {
             path: options.out.clone(),
-            source,
+            error,
         })?;
 
     let mut report = RecordReport::default();

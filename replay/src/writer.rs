@@ -42,9 +42,9 @@ pub struct FlightWriter {
 
 impl FlightWriter {
     pub fn create(path: &Path, options: WriterOptions) -> Result<Self, LogError> {
-        let file = File::create(path).map_err(|source| LogError::Io {
+        let file = File::create(path).map_err(|error| LogError::Io {
             path: path.to_path_buf(),
-            source,
+            error,
         })?;
         let writer = mcap::WriteOptions::new()
             .profile(PROFILE)
