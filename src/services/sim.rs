@@ -22,6 +22,12 @@ pub struct SimServiceConfig {
     pub initial_rotor_speed: f64,
     /// Seconds to fly (default: the whole flight).
     pub duration_s: Option<f64>,
+    /// A real map (PCD, PLY, LAS/LAZ) to fly instead of the scene, with `trajectory`.
+    pub map: Option<std::path::PathBuf>,
+    /// The TUM trajectory flown through `map`.
+    pub trajectory: Option<std::path::PathBuf>,
+    /// A logged flight (TUM) whose speed over time is flown along the scene's path.
+    pub motion: Option<std::path::PathBuf>,
 }
 
 impl Default for SimServiceConfig {
@@ -33,6 +39,9 @@ impl Default for SimServiceConfig {
             speed: 1.0,
             initial_rotor_speed: 8.0,
             duration_s: None,
+            map: None,
+            trajectory: None,
+            motion: None,
         }
     }
 }
@@ -48,9 +57,9 @@ pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
     }
     let flight = FlightArgs {
         scene: Some(config.scene.clone()),
-        map: None,
-        trajectory: None,
-        motion: None,
+        map: config.map.clone(),
+        trajectory: config.trajectory.clone(),
+        motion: config.motion.clone(),
         sensor: config.sensor.clone(),
         seed: config.seed,
     };

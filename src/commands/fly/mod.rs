@@ -87,9 +87,6 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         )?;
         lockstep::fly(setup, &log, &bar)?;
     } else {
-        if args.flight.map.is_some() || args.flight.motion.is_some() {
-            anyhow::bail!("--map and --motion fly with --lockstep only, for now");
-        }
         let base: toml::Table = match &config_path {
             Some(path) => {
                 let text = std::fs::read_to_string(path)
@@ -106,6 +103,9 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
             seed: args.flight.seed,
             duration_s: args.duration,
             initial_rotor_speed: args.initial_rotor_speed,
+            map: args.flight.map.clone(),
+            trajectory: args.flight.trajectory.clone(),
+            motion: args.flight.motion.clone(),
         };
         processes::fly(setup, &args.out, &log, &bar)?;
     }

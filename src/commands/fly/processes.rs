@@ -40,6 +40,10 @@ pub struct ProcessFlight<'a> {
     pub seed: u64,
     pub duration_s: f64,
     pub initial_rotor_speed: f64,
+    /// `--map`, `--trajectory`, `--motion`: checked to exist, made absolute.
+    pub map: Option<std::path::PathBuf>,
+    pub trajectory: Option<std::path::PathBuf>,
+    pub motion: Option<std::path::PathBuf>,
 }
 
 /// Writes `DIR/onboard.toml` for the flight and runs it; `log` is the recorder's output.
@@ -82,6 +86,19 @@ pub fn fly(
         "initial_rotor_speed".into(),
         setup.initial_rotor_speed.into(),
     );
+    let files = [
+        ("map", &setup.map),
+        ("trajectory", &setup.trajectory),
+        ("motion", &setup.motion),
+    ];
+    for (key, file) in files {
+        if let Some(file) = file {
+            // The simulator process would only crash and be restarted on a missing file.
+            let absolute = std::fs::canonicalize(file)
+                .with_context(|| format!("--{key} {}", file.display()))?;
+            sim.insert(key.into(), absolute.display().to_string().into());
+        }
+    }
     table.insert("sim".into(), sim.into());
     let mut lio = section(&mut table, "lio")?;
     lio.insert("sensor".into(), setup.sensor.into());
