@@ -89,22 +89,16 @@ pub fn analyse(
         match record.kind {
             MessageKind::GroundTruth => {
                 if let Some(t) = buf.view::<GroundTruth>() {
-                    let [x, y, z, w] = t.orientation;
-                    series.truth.push(TumSample {
-                        time_s: t.time_ns as f64 * 1e-9,
-                        position: DVec3::from(t.position),
-                        orientation: DQuat::from_xyzw(x, y, z, w),
-                    });
+                    series
+                        .truth
+                        .push(stamped_pose(t.time_ns, t.position, t.orientation));
                 }
             }
             MessageKind::Odometry => {
                 if let Some(o) = buf.view::<Odometry>() {
-                    let [x, y, z, w] = o.orientation;
-                    series.estimate.push(TumSample {
-                        time_s: o.time_ns as f64 * 1e-9,
-                        position: DVec3::from(o.position),
-                        orientation: DQuat::from_xyzw(x, y, z, w),
-                    });
+                    series
+                        .estimate
+                        .push(stamped_pose(o.time_ns, o.position, o.orientation));
                 }
             }
             MessageKind::Encoder => {
@@ -190,4 +184,14 @@ pub fn analyse(
         latency_us: latencies.summary(),
     };
     Ok((summary, series))
+}
+
+/// A wire pose (position, quaternion x, y, z, w) at `time_ns` as a trajectory sample.
+fn stamped_pose(time_ns: u64, position: [f64; 3], orientation: [f64; 4]) -> TumSample {
+    let [x, y, z, w] = orientation;
+    TumSample {
+        time_s: time_ns as f64 * 1e-9,
+        position: DVec3::from(position),
+        orientation: DQuat::from_xyzw(x, y, z, w),
+    }
 }
