@@ -46,6 +46,7 @@ pub struct ActiveChain {
     panorama: Box<Panorama>,
     profile: Box<UncertaintyProfile>,
     command: MotorCommand,
+    odometry_prior: bool,
     seq: u64,
 }
 
@@ -58,6 +59,7 @@ impl ActiveChain {
             panorama: bytemuck::zeroed_box(),
             profile: bytemuck::zeroed_box(),
             command: bytemuck::Zeroable::zeroed(),
+            odometry_prior: config.uncertainty.odometry_prior,
             seq: 0,
         })
     }
@@ -81,7 +83,7 @@ impl ActiveChain {
             &mut self.sampler,
             &self.panorama,
             rotor_angle,
-            None,
+            self.odometry_prior.then_some(odometry),
             seq,
             &mut self.profile,
         )?;

@@ -70,6 +70,9 @@ pub enum BenchCommand {
         /// Each flight's log, trajectories and summary go to OUT/SCENE/POLICY/.
         #[arg(long, default_value = "out/policies")]
         out: std::path::PathBuf,
+        /// Onboard configuration of the stages (default: config/onboard.toml if present).
+        #[arg(long)]
+        config: Option<std::path::PathBuf>,
     },
     /// Latency of every stage and end to end (scan -> motor command): the stages under the
     /// supervisor, a recorded flight replayed into them on its schedule; HdrHistogram
@@ -169,7 +172,12 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             seconds,
             seed,
             out,
-        } => policies_table(&scenes, &policies, &sensor, seconds, seed, &out),
+            config,
+        } => {
+            let (config, _) =
+                crate::onboard_config::OnboardConfig::load_or_default(config.as_deref())?;
+            policies_table(&config, &scenes, &policies, &sensor, seconds, seed, &out)
+        }
         BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
         BenchCommand::Stress { latency, stress } => {
             crate::commands::bench_latency::run_with_stress(latency, Some(stress))
@@ -182,6 +190,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
 }
 
 fn policies_table(
+    config: &crate::onboard_config::OnboardConfig,
     scenes: &[String],
     policies: &[String],
     sensor: &str,
@@ -210,8 +219,9 @@ fn policies_table(
                 seed,
             };
             let dir = out.join(kind.name()).join(policy.to_string());
-            let summary =
-                crate::commands::fly::fly_lockstep_summary(&flight, *policy, seconds, &dir)?;
+            let summary = crate::commands::fly::fly_lockstep_summary(
+                config, &flight, *policy, seconds, &dir,
+            )?;
             row.push((summary.ape_rmse_m, summary.mean_rotor_speed_rad_s));
             summaries.push(summary);
             bar.inc(1);

@@ -27,6 +27,10 @@ pub struct ControllerConfig {
     /// random. Default "fixed-fast": full coverage of the scene until the uncertainty
     /// profile and the panorama flow.
     pub fallback_policy: Policy,
+    /// Seconds from the first step during which the fallback policy runs even when every
+    /// input is there, so that the local map sees a full turn before the policy chooses.
+    /// Default 0.
+    pub warmup_s: f64,
     /// fixed-slow speed (rad/s), default 1.
     pub slow_speed: f64,
     /// fixed-fast speed (rad/s), default 8.
@@ -47,6 +51,7 @@ impl Default for ControllerConfig {
         Self {
             policy: Policy::Mpc,
             fallback_policy: Policy::FixedFast,
+            warmup_s: 0.0,
             slow_speed: 1.0,
             fast_speed: 8.0,
             seed: 1,
@@ -65,6 +70,12 @@ impl ControllerConfig {
             return Some(format!(
                 "fallback_policy {} needs inputs itself; use fixed-slow, fixed-fast or random",
                 self.fallback_policy
+            ));
+        }
+        if !(self.warmup_s.is_finite() && self.warmup_s >= 0.0) {
+            return Some(format!(
+                "warmup_s {} must be a non-negative number of seconds",
+                self.warmup_s
             ));
         }
         for (name, speed) in [

@@ -66,6 +66,7 @@ pub struct Controller {
     rng: SplitMix64,
     last_command: Option<f64>,
     last_missing: Option<MissingInput>,
+    first_step_ns: Option<u64>,
     seq: u64,
 }
 
@@ -92,6 +93,7 @@ impl Controller {
             input: Box::default(),
             last_command: None,
             last_missing: None,
+            first_step_ns: None,
             seq: 0,
         })
     }
@@ -158,7 +160,10 @@ impl Controller {
             }
             self.last_missing = missing;
         }
-        let applied = if missing.is_some() {
+        let first_step_ns = *self.first_step_ns.get_or_insert(inputs.time_ns);
+        let warming_up =
+            (inputs.time_ns.saturating_sub(first_step_ns) as f64) < self.config.warmup_s * 1e9;
+        let applied = if missing.is_some() || warming_up {
             self.config.fallback_policy
         } else {
             requested

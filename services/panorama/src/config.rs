@@ -20,6 +20,9 @@ pub struct PanoramaConfig {
     pub max_points: usize,
     /// Scans the local map holds at most (oldest dropped first). Default 64.
     pub max_scans: usize,
+    /// Every this many finite points of a registered scan are kept (1 keeps all), so that
+    /// the window can span seconds within `max_points`. Default 1.
+    pub point_stride: usize,
     /// Points closer to the body than this (metres) are not projected: they are the airframe
     /// or no-return points, and a range of 0 means "nothing seen". Default 0.1 m.
     pub min_range_m: f32,
@@ -35,6 +38,7 @@ impl Default for PanoramaConfig {
             time_window_s: 1.0,
             max_points: 120_000,
             max_scans: 64,
+            point_stride: 1,
             min_range_m: 0.1,
             normal_max_relative_jump: 0.1,
         }
@@ -64,6 +68,12 @@ impl PanoramaConfig {
         }
         if self.max_scans == 0 {
             return invalid("max_scans", "must be at least 1, got 0".to_string());
+        }
+        if self.point_stride == 0 || self.point_stride > 1024 {
+            return invalid(
+                "point_stride",
+                format!("must be in 1..=1024, got {}", self.point_stride),
+            );
         }
         if !(self.min_range_m.is_finite() && self.min_range_m >= 0.0) {
             return invalid(

@@ -46,6 +46,7 @@ pub struct LocalMapCounters {
 pub struct LocalMap {
     time_window_ns: u64,
     max_scans: usize,
+    point_stride: usize,
     points_in_world: Box<[[f32; 3]]>,
     /// Ring index of the oldest point.
     head: usize,
@@ -61,6 +62,7 @@ impl LocalMap {
         Ok(Self {
             time_window_ns: config.time_window_ns(),
             max_scans: config.max_scans,
+            point_stride: config.point_stride,
             points_in_world: vec![[0.0; 3]; config.max_points].into_boxed_slice(),
             head: 0,
             len: 0,
@@ -97,9 +99,11 @@ impl LocalMap {
             |p: &&aeos_types::WorldPoint| p.x.is_finite() && p.y.is_finite() && p.z.is_finite();
         let finite = scan.points().iter().filter(is_finite).count();
         outcome.non_finite_points = scan.points().len() - finite;
+        let stride = self.point_stride;
+        let strided = finite.div_ceil(stride);
         let capacity = self.points_in_world.len();
-        let kept = finite.min(capacity);
-        outcome.truncated_points = finite - kept;
+        let kept = strided.min(capacity);
+        outcome.truncated_points = strided - kept;
 
         while kept > 0
             && !self.scans.is_empty()
@@ -115,6 +119,7 @@ impl LocalMap {
                 .points()
                 .iter()
                 .filter(is_finite)
+                .step_by(stride)
                 .skip(outcome.truncated_points)
             {
                 self.points_in_world[tail] = [p.x, p.y, p.z];

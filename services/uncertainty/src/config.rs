@@ -27,6 +27,10 @@ pub struct UncertaintyConfig {
     /// that sees nothing (with no prior) has U = 6 / regularisation. One pixel of a wall
     /// at 3 m gives ~1100 (default sigma), so real constraints are never masked.
     pub regularisation: f64,
+    /// Add the odometry's pose covariance as prior information (`Sigma_prior^-1` above), so
+    /// that U rates an angle by what it adds to what the odometry already knows. Default
+    /// false.
+    pub odometry_prior: bool,
 }
 
 impl Default for UncertaintyConfig {
@@ -36,6 +40,7 @@ impl Default for UncertaintyConfig {
             samples: 72,
             residual_sigma: 0.03,
             regularisation: 1.0,
+            odometry_prior: false,
         }
     }
 }

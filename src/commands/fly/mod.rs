@@ -170,17 +170,17 @@ fn lockstep_setup<'a>(
     })
 }
 
-/// One lockstep flight into `out` with the default configuration, for comparisons of
+/// One lockstep flight into `out` with the given onboard configuration, for comparisons of
 /// policies: its summary (the log is removed, the TUM trajectories and summary.json kept).
 pub fn fly_lockstep_summary(
+    config: &OnboardConfig,
     flight: &FlightArgs,
     policy: aeos_controller::Policy,
     duration_s: f64,
     out: &std::path::Path,
 ) -> anyhow::Result<report::FlightSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    let (config, _) = OnboardConfig::load_or_default(None)?;
-    let setup = lockstep_setup(&config, flight, policy, duration_s, 8.0)?;
+    let setup = lockstep_setup(config, flight, policy, duration_s, 8.0)?;
     let log = out.join("flight.mcap");
     lockstep::fly(setup, &log, &ProgressBar::hidden())?;
     let name = flight
