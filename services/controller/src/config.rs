@@ -29,7 +29,7 @@ pub struct ControllerConfig {
     pub fallback_policy: Policy,
     /// Seconds from the first step during which the fallback policy runs even when every
     /// input is there, so that the local map sees a full turn before the policy chooses.
-    /// Default 0.
+    /// Default 1 s (a full turn at the fallback's 8 rad/s).
     pub warmup_s: f64,
     /// fixed-slow speed (rad/s), default 1.
     pub slow_speed: f64,
@@ -51,7 +51,7 @@ impl Default for ControllerConfig {
         Self {
             policy: Policy::Mpc,
             fallback_policy: Policy::FixedFast,
-            warmup_s: 0.0,
+            warmup_s: 1.0,
             slow_speed: 1.0,
             fast_speed: 8.0,
             seed: 1,

@@ -41,18 +41,26 @@ pub struct MpcConfig {
     /// Acceleration limit (rad/s^2) for the reachable-speed bounds, default 40 (the sim
     /// motor's); 0 disables them.
     pub max_accel: f64,
-    /// Weight rho of omega^2 (default 0.01); must be > 0, which makes J strongly convex
-    /// apart from C_unc.
+    /// Weight rho of omega^2 (default 1e-4: a turn at omega_max costs 0.0064 a step, against
+    /// C_unc's dips of 0.1-0.5 with C_unc scaled to mean 1, so the rotor goes where U is
+    /// lower); must be > 0, which makes J strongly convex apart from C_unc.
     pub rho: f64,
     /// Weight of C_unc (default 1, with C_unc scaled to mean 1).
     pub w_unc: f64,
-    /// Newton steps per solve at most (default 50).
+    /// Newton steps per solve at most (default 100; with C_unc alone and the small default
+    /// rho, a cold solve across many kinks has taken up to 55).
     pub max_iterations: u32,
     /// Convergence: norm of the projected gradient (default 1e-7).
     pub tolerance: f64,
     /// Half-width of the rounded kinks of C_unc as a fraction of the profile spacing
     /// (default 0.1, in [0, 0.5)); 0 is the exact piecewise-linear interpolant.
     pub kink_smoothing: f64,
+    /// Before the Newton steps, compare the warm start with a start that turns to each dip
+    /// of C_unc (each knot lower than both neighbours, both ways round) as fast as the
+    /// bounds allow and holds there, and keep the cheapest (default true). C_unc has a
+    /// local minimum in every dip, so Newton from the last solution alone follows the
+    /// nearest dip, not the deepest one.
+    pub dip_starts: bool,
 }
 
 impl Default for MpcConfig {
@@ -62,11 +70,12 @@ impl Default for MpcConfig {
             dt: 0.1,
             omega_max: 8.0,
             max_accel: 40.0,
-            rho: 0.01,
+            rho: 1e-4,
             w_unc: 1.0,
-            max_iterations: 50,
+            max_iterations: 100,
             tolerance: 1e-7,
             kink_smoothing: 0.1,
+            dip_starts: true,
         }
     }
 }
@@ -247,7 +256,52 @@ impl MpcSolver {
     pub fn solve(&mut self, problem: &MpcProblem) -> SolveReport {
         self.set_bounds(problem.omega_prev);
         let warm_started = self.start_point();
+        let warm_started = self.choose_start(problem) && warm_started;
         self.iterate(problem, warm_started)
+    }
+
+    /// Replaces the start with the cheapest of the dip starts when one costs less; `true`
+    /// if the start was kept.
+    fn choose_start(&mut self, problem: &MpcProblem) -> bool {
+        let Some(uncertainty) = problem.uncertainty.filter(|_| self.config.dip_starts) else {
+            return true;
+        };
+        let n = self.config.horizon;
+        let objective = self.objective(problem);
+        let mut best = objective.value(&self.omega[..n]);
+        let mut kept = true;
+        let knots = uncertainty.knots();
+        let len = knots.len();
+        for s in 0..len {
+            let (before, after) = (knots[(s + len - 1) % len], knots[(s + 1) % len]);
+            if !(knots[s] < before && knots[s] <= after) {
+                continue;
+            }
+            let dip = uncertainty.theta0() + s as f64 * uncertainty.delta_theta();
+            let ahead = (dip - problem.theta).rem_euclid(std::f64::consts::TAU);
+            for turn in [ahead, ahead - std::f64::consts::TAU] {
+                self.turn_to(turn);
+                let cost = objective.value(&self.trial[..n]);
+                if cost < best {
+                    best = cost;
+                    self.omega[..n].copy_from_slice(&self.trial[..n]);
+                    kept = false;
+                }
+            }
+        }
+        kept
+    }
+
+    /// `self.trial`: the speeds that turn the rotor by `turn` as fast as the bounds allow,
+    /// then hold it.
+    fn turn_to(&mut self, turn: f64) {
+        let dt = self.config.dt;
+        let mut turned = 0.0;
+        for k in 0..self.config.horizon {
+            let w = ((turn - turned) / dt).clamp(self.lower[k], self.upper[k]);
+            self.trial[k] = w;
+            turned += w * dt;
+        }
     }
 
     /// Solves from `start` (projected onto the bounds; missing entries 0), e.g. to re-solve

@@ -13,15 +13,16 @@ pub const MAX_POINTS_MAX: usize = 16_000_000;
 #[serde(default, deny_unknown_fields)]
 pub struct PanoramaConfig {
     /// Scans older than this (seconds) before the newest scan, or before the build time,
-    /// leave the local map. Default 1.0 s.
+    /// leave the local map. Default 10 s: long enough that the angles the rotor is not
+    /// looking at still have geometry (the uncertainty stage rates angles by it).
     pub time_window_s: f64,
     /// Points the local map holds at most; when a new scan does not fit, the oldest scans
-    /// are dropped first. Default 120_000.
+    /// are dropped first. Default 300_000 (10 s of 20,000-point scans at `point_stride` 8).
     pub max_points: usize,
-    /// Scans the local map holds at most (oldest dropped first). Default 64.
+    /// Scans the local map holds at most (oldest dropped first). Default 128.
     pub max_scans: usize,
     /// Every this many finite points of a registered scan are kept (1 keeps all), so that
-    /// the window can span seconds within `max_points`. Default 1.
+    /// the window can span seconds within `max_points`. Default 8.
     pub point_stride: usize,
     /// Points closer to the body than this (metres) are not projected: they are the airframe
     /// or no-return points, and a range of 0 means "nothing seen". Default 0.1 m.
@@ -35,10 +36,10 @@ pub struct PanoramaConfig {
 impl Default for PanoramaConfig {
     fn default() -> Self {
         Self {
-            time_window_s: 1.0,
-            max_points: 120_000,
-            max_scans: 64,
-            point_stride: 1,
+            time_window_s: 10.0,
+            max_points: 300_000,
+            max_scans: 128,
+            point_stride: 8,
             min_range_m: 0.1,
             normal_max_relative_jump: 0.1,
         }
@@ -107,15 +108,15 @@ mod tests {
     fn defaults_are_valid_and_documented_values() {
         let config = PanoramaConfig::default();
         assert_eq!(config.validate(), Ok(()));
-        assert_eq!(config.time_window_ns(), 1_000_000_000);
-        assert_eq!(config.max_points, 120_000);
+        assert_eq!(config.time_window_ns(), 10_000_000_000);
+        assert_eq!(config.max_points, 300_000);
     }
 
     #[test]
     fn toml_fills_missing_fields_with_defaults_and_rejects_unknown_ones() {
         let config: PanoramaConfig = toml::from_str("max_points = 5000").expect("valid toml");
         assert_eq!(config.max_points, 5000);
-        assert_eq!(config.time_window_s, 1.0);
+        assert_eq!(config.time_window_s, 10.0);
         assert!(toml::from_str::<PanoramaConfig>("max_point = 5000").is_err());
     }
 

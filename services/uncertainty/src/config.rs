@@ -31,6 +31,10 @@ pub struct UncertaintyConfig {
     /// that U rates an angle by what it adds to what the odometry already knows. Default
     /// false.
     pub odometry_prior: bool,
+    /// Seconds the views taken are remembered ([`crate::ViewMemory`]): their information is
+    /// added to every angle's, so that U rates an angle by what it adds to the last views.
+    /// 0 turns it off. Default 0.3 s (three frames).
+    pub view_memory_s: f64,
 }
 
 impl Default for UncertaintyConfig {
@@ -41,6 +45,7 @@ impl Default for UncertaintyConfig {
             residual_sigma: 0.03,
             regularisation: 1.0,
             odometry_prior: false,
+            view_memory_s: 0.3,
         }
     }
 }
@@ -68,6 +73,9 @@ impl UncertaintyConfig {
         }
         if !(self.regularisation.is_finite() && self.regularisation > 0.0) {
             return Err(UncertaintyError::InvalidRegularisation(self.regularisation));
+        }
+        if !(self.view_memory_s.is_finite() && self.view_memory_s >= 0.0) {
+            return Err(UncertaintyError::InvalidViewMemory(self.view_memory_s));
         }
         Ok(())
     }

@@ -18,6 +18,10 @@ pub enum UncertaintyError {
     InvalidRegularisation(f64),
     #[error("rotor angle {0} rad is not finite")]
     NonFiniteRotorAngle(f64),
+    #[error("config view_memory_s = {0} s: must be finite and >= 0")]
+    InvalidViewMemory(f64),
     #[error("odometry prior: {0}")]
     InvalidPrior(&'static str),
+    #[error("panorama pose: {0}")]
+    InvalidPanoramaPose(&'static str),
 }

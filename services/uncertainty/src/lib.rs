@@ -31,6 +31,7 @@ pub mod prefix;
 pub mod prior;
 pub mod reference;
 pub mod sampler;
+pub mod view_memory;
 
 pub use config::UncertaintyConfig;
 pub use error::UncertaintyError;
@@ -38,3 +39,4 @@ pub use fov::{FovShape, SensorFov};
 pub use pixel::PixelCounts;
 pub use prior::PriorInformation;
 pub use sampler::{SampleStats, UncertaintySampler};
+pub use view_memory::ViewMemory;

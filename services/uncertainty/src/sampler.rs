@@ -7,7 +7,7 @@
 //! default 5 deg step is five columns). Last, a 6x6 Cholesky per angle for `tr(A^-1)`.
 
 use aeos_types::{Panorama, UncertaintyProfile, UNCERTAINTY_MAX_SAMPLES};
-use nalgebra::Matrix6;
+use nalgebra::{Matrix6, Quaternion, Rotation3, UnitQuaternion};
 use tracing::{debug, warn};
 
 use crate::config::UncertaintyConfig;
@@ -21,6 +21,7 @@ use crate::pixel::PixelCounts;
 use crate::prefix::RowPrefixSum;
 use crate::prior::PriorInformation;
 use crate::reference;
+use crate::view_memory::ViewMemory;
 
 /// What one [`UncertaintySampler::sample`] call found.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -58,6 +59,8 @@ pub struct UncertaintySampler {
     shifts: Vec<usize>,
     /// Packed unweighted `Lambda` of each sample of the last call.
     information: Vec<[f64; CHANNELS]>,
+    /// The views taken, when `view_memory_s` > 0.
+    memory: Option<ViewMemory>,
 }
 
 impl UncertaintySampler {
@@ -76,6 +79,7 @@ impl UncertaintySampler {
             prefix: RowPrefixSum::new(),
             shifts: Vec::with_capacity(UNCERTAINTY_MAX_SAMPLES),
             information: vec![[0.0; CHANNELS]; UNCERTAINTY_MAX_SAMPLES],
+            memory: (config.view_memory_s > 0.0).then(|| ViewMemory::new(config.view_memory_s)),
             directions,
             mask,
         })
@@ -131,6 +135,13 @@ impl UncertaintySampler {
         if let Some(prior) = prior {
             base += prior.information_in_body();
         }
+        let world_from_body = match self.memory {
+            Some(_) => Some(rotation_of(&panorama.body_orientation)?),
+            None => None,
+        };
+        if let (Some(memory), Some(rotation)) = (&mut self.memory, &world_from_body) {
+            base += memory.prior_at(panorama.time_ns, rotation);
+        }
         let bound = trace_of_inverse(&base).unwrap_or(6.0 / self.config.regularisation);
 
         let mut stats = SampleStats {
@@ -156,6 +167,10 @@ impl UncertaintySampler {
             };
         }
         profile.values[len..].fill(0.0);
+        if let (Some(memory), Some(rotation)) = (&mut self.memory, &world_from_body) {
+            // Sample 0 is the angle the rotor is at: the view being taken.
+            memory.remember(&(unpack(&self.information[0]) * weight), rotation);
+        }
         profile.trace = panorama.trace;
         profile.time_ns = panorama.time_ns;
         profile.theta0 = theta0;
@@ -172,6 +187,11 @@ impl UncertaintySampler {
         Ok(stats)
     }
 
+    /// The remembered views' information, when `view_memory_s` > 0.
+    pub fn view_memory(&self) -> Option<&ViewMemory> {
+        self.memory.as_ref()
+    }
+
     /// The unweighted `Lambda` the last [`sample`](Self::sample) found at sample `s`.
     pub fn information_at(&self, s: usize) -> Option<Matrix6<f64>> {
         (s < self.config.samples as usize).then(|| unpack(&self.information[s]))
@@ -182,4 +202,16 @@ impl UncertaintySampler {
     pub fn lambda_at(&self, panorama: &Panorama, theta: f64) -> Matrix6<f64> {
         reference::lambda_at(&self.fov, &self.directions, panorama, theta).0
     }
+}
+
+fn rotation_of(orientation: &[f64; 4]) -> Result<Rotation3<f64>, UncertaintyError> {
+    let [x, y, z, w] = *orientation;
+    let quaternion = Quaternion::new(w, x, y, z);
+    let norm = quaternion.norm();
+    if !(norm.is_finite() && norm > 0.5 && norm < 2.0) {
+        return Err(UncertaintyError::InvalidPanoramaPose(
+            "body orientation is not a unit quaternion",
+        ));
+    }
+    Ok(UnitQuaternion::from_quaternion(quaternion).to_rotation_matrix())
 }

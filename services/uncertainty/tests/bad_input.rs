@@ -11,8 +11,13 @@ use aeos_uncertainty::{
 use bytemuck::Zeroable;
 use nalgebra::Matrix6;
 
+/// Without the view memory, so that each call stands alone (`view_memory.rs` tests it).
 fn default_sampler(fov: SensorFov) -> UncertaintySampler {
-    UncertaintySampler::new(fov, UncertaintyConfig::default()).unwrap()
+    let config = UncertaintyConfig {
+        view_memory_s: 0.0,
+        ..UncertaintyConfig::default()
+    };
+    UncertaintySampler::new(fov, config).unwrap()
 }
 
 #[test]

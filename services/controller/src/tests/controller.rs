@@ -31,9 +31,11 @@ fn world(seed: u64) -> World {
     }
 }
 
+/// A controller without the warm-up, so that the policy runs from the first step.
 fn controller(policy: Policy) -> Controller {
     let config = ControllerConfig {
         policy,
+        warmup_s: 0.0,
         ..ControllerConfig::default()
     };
     Controller::new(config, NeuralCostMap::seeded(1)).unwrap()
@@ -120,6 +122,31 @@ fn missing_inputs_fall_back_and_are_reported() {
 }
 
 #[test]
+fn the_fallback_runs_through_the_warm_up_then_the_policy() {
+    let w = world(6);
+    let mut c = Controller::new(ControllerConfig::default(), NeuralCostMap::seeded(1)).unwrap();
+    assert_eq!(c.config().warmup_s, 1.0);
+    let mut out = MotorCommand::zeroed();
+    let at = |time_ns: u64| ControllerInputs {
+        time_ns,
+        ..inputs(&w, true, true, 0.0)
+    };
+    for (time_ns, applied) in [
+        (2_000_000_000, Policy::FixedFast),
+        (2_900_000_000, Policy::FixedFast),
+        (3_000_000_000, Policy::Mpc),
+        (3_100_000_000, Policy::Mpc),
+    ] {
+        let report = c.step(&at(time_ns), &mut out).unwrap();
+        assert_eq!(
+            (report.missing, report.applied),
+            (None, applied),
+            "{time_ns}"
+        );
+    }
+}
+
+#[test]
 fn bad_inputs_are_errors_that_leave_the_command_untouched() {
     let mut w = world(4);
     let mut c = controller(Policy::Aeos);
@@ -151,6 +178,7 @@ fn compact_and_f32_inference_agree_on_the_command() {
         let config = ControllerConfig {
             policy: Policy::Aeos,
             inference,
+            warmup_s: 0.0,
             ..ControllerConfig::default()
         };
         let mut c = Controller::new(config, NeuralCostMap::seeded(1)).unwrap();

@@ -3,6 +3,7 @@ use crate::{
     LearnedCost, MpcConfig, MpcProblem, MpcSolver, SplitMix64, UncertaintyCost, UncertaintyScale,
     MAX_HORIZON,
 };
+use bytemuck::Zeroable;
 
 /// Which terms a random problem has: 0 C_unc only, 1 C_nn only, 2 both.
 pub fn random_case(
@@ -178,7 +179,11 @@ fn bounds_hold_including_the_reachable_speeds() {
 #[test]
 fn warm_start_converges_in_fewer_iterations_than_cold() {
     let mut rng = SplitMix64::new(21);
-    let config = MpcConfig::default();
+    // The dip starts would replace some warm starts; this compares warm and cold.
+    let config = MpcConfig {
+        dip_starts: false,
+        ..MpcConfig::default()
+    };
     let (mut warm_total, mut cold_total) = (0u32, 0u32);
     for run in 0..10 {
         let mode = 1 + run % 2;
@@ -239,4 +244,49 @@ fn exact_piecewise_linear_cost_still_descends_within_the_iteration_bound() {
         };
         assert!(report.cost <= start + 1e-12);
     }
+}
+
+#[test]
+fn constant_speed_starts_leave_a_shallow_dip_for_the_deepest() {
+    // U has a shallow dip at the rotor's angle and a deep one half a turn away, with a
+    // ridge between: Newton from rest stays in the shallow dip, the starts find the deep.
+    let mut profile = aeos_types::UncertaintyProfile::zeroed();
+    profile.len = 72;
+    profile.delta_theta = std::f64::consts::TAU / 72.0;
+    for s in 0..72 {
+        let theta = s as f64 * profile.delta_theta;
+        let shallow = 0.3 * (-(wrapped(theta) / 0.3).powi(2)).exp();
+        let deep = 0.8 * (-(wrapped(theta - std::f64::consts::PI) / 0.3).powi(2)).exp();
+        profile.values[s] = 2.0 - shallow - deep;
+    }
+    let cost = UncertaintyCost::from_profile(&profile, UncertaintyScale::Mean, 0.1).unwrap();
+    let problem = MpcProblem {
+        theta: 0.0,
+        omega_prev: Some(0.0),
+        uncertainty: Some(&cost),
+        learned: LearnedCost::ZERO,
+    };
+    let mut warm_only = MpcSolver::new(MpcConfig {
+        dip_starts: false,
+        ..MpcConfig::default()
+    });
+    let stays = warm_only.solve(&problem);
+    let travelled_warm: f64 = warm_only.solution().iter().sum::<f64>() * 0.1;
+    let mut with_starts = MpcSolver::new(MpcConfig::default());
+    let moves = with_starts.solve(&problem);
+    let travelled: f64 = with_starts.solution().iter().sum::<f64>() * 0.1;
+    assert!(stays.converged && moves.converged, "{stays:?} {moves:?}");
+    assert!(
+        travelled_warm.abs() < 0.3,
+        "warm start alone went {travelled_warm} rad"
+    );
+    assert!(
+        (travelled.abs() - std::f64::consts::PI).abs() < 0.3,
+        "went {travelled} rad"
+    );
+    assert!(moves.cost < stays.cost, "{moves:?} {stays:?}");
+}
+
+fn wrapped(angle: f64) -> f64 {
+    (angle + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }

@@ -57,9 +57,11 @@ impl Surface {
     }
 }
 
-/// A zeroed panorama on the heap (it is about 1 MB).
+/// A zeroed panorama on the heap (it is about 1 MB), the body at the origin unrotated.
 pub fn empty_panorama() -> Box<Panorama> {
-    bytemuck::zeroed_box::<Panorama>()
+    let mut panorama = bytemuck::zeroed_box::<Panorama>();
+    panorama.body_orientation = [0.0, 0.0, 0.0, 1.0];
+    panorama
 }
 
 /// Each pixel centre's nearest hit among `surfaces`: range and normal, 0 where none.
