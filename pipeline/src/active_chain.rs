@@ -46,7 +46,6 @@ pub struct ActiveChain {
     panorama: Box<Panorama>,
     profile: Box<UncertaintyProfile>,
     command: MotorCommand,
-    odometry_prior: bool,
     seq: u64,
 }
 
@@ -59,7 +58,6 @@ impl ActiveChain {
             panorama: bytemuck::zeroed_box(),
             profile: bytemuck::zeroed_box(),
             command: bytemuck::Zeroable::zeroed(),
-            odometry_prior: config.uncertainty.odometry_prior,
             seq: 0,
         })
     }
@@ -83,7 +81,7 @@ impl ActiveChain {
             &mut self.sampler,
             &self.panorama,
             rotor_angle,
-            self.odometry_prior.then_some(odometry),
+            None,
             seq,
             &mut self.profile,
         )?;

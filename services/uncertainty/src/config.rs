@@ -27,10 +27,6 @@ pub struct UncertaintyConfig {
     /// that sees nothing (with no prior) has U = 6 / regularisation. One pixel of a wall
     /// at 3 m gives ~1100 (default sigma), so real constraints are never masked.
     pub regularisation: f64,
-    /// Add the odometry's pose covariance as prior information (`Sigma_prior^-1` above), so
-    /// that U rates an angle by what it adds to what the odometry already knows. Default
-    /// false.
-    pub odometry_prior: bool,
     /// Seconds the views taken are remembered ([`crate::ViewMemory`]): their information is
     /// added to every angle's, so that U rates an angle by what it adds to the last views.
     /// 0 turns it off. Default 0.3 s (three frames).
@@ -44,7 +40,6 @@ impl Default for UncertaintyConfig {
             samples: 72,
             residual_sigma: 0.03,
             regularisation: 1.0,
-            odometry_prior: false,
             view_memory_s: 0.3,
         }
     }
