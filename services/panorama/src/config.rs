@@ -17,12 +17,13 @@ pub struct PanoramaConfig {
     /// looking at still have geometry (the uncertainty stage rates angles by it).
     pub time_window_s: f64,
     /// Points the local map holds at most; when a new scan does not fit, the oldest scans
-    /// are dropped first. Default 300_000 (10 s of 20,000-point scans at `point_stride` 8).
+    /// are dropped first. Default 150_000 (10 s of 20,000-point scans at `point_stride` 16).
     pub max_points: usize,
     /// Scans the local map holds at most (oldest dropped first). Default 128.
     pub max_scans: usize,
     /// Every this many finite points of a registered scan are kept (1 keeps all), so that
-    /// the window can span seconds within `max_points`. Default 8.
+    /// the window can span seconds within `max_points`. Default 16: 1,250 points a scan,
+    /// 125,000 in 10 s, as many as one second of whole scans, so the build costs the same.
     pub point_stride: usize,
     /// Points closer to the body than this (metres) are not projected: they are the airframe
     /// or no-return points, and a range of 0 means "nothing seen". Default 0.1 m.
@@ -37,9 +38,9 @@ impl Default for PanoramaConfig {
     fn default() -> Self {
         Self {
             time_window_s: 10.0,
-            max_points: 300_000,
+            max_points: 150_000,
             max_scans: 128,
-            point_stride: 8,
+            point_stride: 16,
             min_range_m: 0.1,
             normal_max_relative_jump: 0.1,
         }
@@ -109,7 +110,7 @@ mod tests {
         let config = PanoramaConfig::default();
         assert_eq!(config.validate(), Ok(()));
         assert_eq!(config.time_window_ns(), 10_000_000_000);
-        assert_eq!(config.max_points, 300_000);
+        assert_eq!(config.max_points, 150_000);
     }
 
     #[test]
