@@ -269,13 +269,33 @@ mod tests {
         a.iter().chain(b).copied().collect()
     }
 
+    /// A 1 s window that keeps every point.
     fn map_with(max_points: usize, max_scans: usize) -> LocalMap {
         let config = PanoramaConfig {
             max_points,
             max_scans,
+            time_window_s: 1.0,
+            point_stride: 1,
             ..Default::default()
         };
         LocalMap::new(&config).expect("valid config")
+    }
+
+    #[test]
+    fn point_stride_keeps_every_nth_finite_point() {
+        let config = PanoramaConfig {
+            point_stride: 4,
+            ..Default::default()
+        };
+        let mut map = LocalMap::new(&config).expect("valid config");
+        let mut points = tagged_points(0, 10);
+        points[1] = [f32::NAN, 0.0, 0.0];
+        let outcome = map.push_scan(&scan_of(0, &points));
+        // The finite points are indices 0, 2..=9; every 4th of those: 0, 5, 9.
+        assert_eq!(outcome.non_finite_points, 1);
+        assert_eq!(outcome.accepted_points, 3);
+        let kept: Vec<f32> = all_points(&map).iter().map(|p| p[1]).collect();
+        assert_eq!(kept, vec![0.0, 5.0, 9.0]);
     }
 
     #[test]
