@@ -98,3 +98,52 @@ fn a_stress_run_reports_its_load_and_loses_no_scan() {
     assert!(r["late_commands"].as_u64().is_some(), "{text}");
     assert!(stdout.contains("under stress (cores [0]"), "{stdout}");
 }
+
+#[test]
+fn both_transports_run_the_same_flight_side_by_side() {
+    let dir = temp_dir();
+    let flight = file_in(&dir, "flight.mcap");
+    let report = dir.path().join("both");
+    let domain = Domain::new("latboth", Delivery::Realtime);
+    record_building_flight(&domain, 3, &flight);
+    let (code, stdout, stderr) = run_aeos(
+        &domain,
+        &[
+            "bench",
+            "latency",
+            path_str(&flight),
+            "--transport",
+            "both",
+            "--report",
+            path_str(&report),
+        ],
+        Duration::from_secs(300),
+    );
+    assert_eq!(code, 0, "{stdout}\n{stderr}");
+    let text = std::fs::read_to_string(report.join("report.json")).expect("report.json");
+    let r: serde_json::Value = serde_json::from_str(&text).expect("JSON");
+    for (run, name) in [("zero_copy", "zero-copy"), ("copy", "copy")] {
+        assert_eq!(r[run]["transport"], name, "{text}");
+        assert_eq!(r[run]["scans_in_flight"], 30, "{text}");
+        assert_eq!(r[run]["dropped_scans"], 0, "{run}: {text}");
+        assert!(r[run]["bus_drops"].as_u64().is_some(), "{text}");
+        assert!(report.join(name).join("report.json").exists(), "{name}");
+        assert!(report.join(name).join("latency.png").exists(), "{name}");
+    }
+    for stage in ["ingest", "lio", "scan_to_command"] {
+        let ratio = &r["copy_over_zero_copy"][stage];
+        for q in ["p50", "p99", "max"] {
+            assert!(
+                ratio[q].as_f64().is_some_and(|x| x > 0.0),
+                "{stage} {q}: {text}"
+            );
+        }
+    }
+    let markdown = std::fs::read_to_string(report.join("report.md")).expect("report.md");
+    assert!(markdown.contains("| scan_to_command |"), "{markdown}");
+    assert!(stdout.contains("p50 zero-copy | p50 copy"), "{stdout}");
+    let sockets = format!("/tmp/aeos-{}-uds", domain.config.domain);
+    assert!(!std::path::Path::new(&sockets).exists(), "{sockets} left");
+    let left = aeos_bus::Bus::close_domain(&domain.config).expect("close");
+    assert!(left.is_empty(), "shared memory left: {left:?}");
+}

@@ -5,9 +5,11 @@
 //!   memory, writes every point and the trace in place, stamps `Stage::Source` with
 //!   [`monotonic_ns`] immediately before `send()`. The peer sleeps in its [`Waiter`] (event
 //!   wake-up, no spinning), drains, stamps on receipt, then reads the payload.
-//! - **copy**: a Unix domain stream socket. The publisher fills the same struct in a heap
-//!   buffer, stamps immediately before `write_all` of all its bytes; the peer's blocking
-//!   `read_exact` into its own preallocated buffer is its wake-up, then it stamps.
+//! - **copy**: a Unix domain stream socket, framed as the bus's copy transport frames it
+//!   ([`aeos_bus::uds::frame`]). The publisher fills the same struct in a heap buffer,
+//!   stamps immediately before sending it as one frame of its used bytes (all of them for a
+//!   full scan); the peer's blocking read of the frame into its own preallocated buffer is
+//!   its wake-up, then it stamps.
 //!
 //! Both send the same number of messages at the same period, paced by absolute deadlines, so
 //! that queues stay empty and the figure is one hop, not throughput. The latency of a message
@@ -21,15 +23,17 @@
 
 use std::fmt;
 use std::fs;
-use std::io::{self, Read, Write};
+use std::io;
+use std::os::fd::AsRawFd;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ExitStatus};
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
+use aeos_bus::uds::frame;
 use aeos_bus::{monotonic_ns, Bus, BusConfig, BusError, Delivery, Wake};
-use aeos_types::{LidarScan, ScanPoint, Stage, SCAN_MAX_POINTS};
+use aeos_types::{LidarScan, Message, ScanPoint, Stage, SCAN_MAX_POINTS};
 use hdrhistogram::Histogram;
 
 /// Longest wait for the peer to subscribe (zero-copy) or connect (socket).
@@ -851,7 +855,7 @@ fn run_socket(
     let mut peer = Peer::spawn(spawn_peer, &args)?;
 
     let start = Instant::now();
-    let mut stream = loop {
+    let stream = loop {
         match listener.accept() {
             Ok((stream, _)) => break stream,
             Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
@@ -874,10 +878,12 @@ fn run_socket(
     paced_send(config, &mut peer, |seq, peer| {
         fill_scan(&mut buffer, seq, points);
         buffer.trace.stamp(Stage::Source, monotonic_ns());
-        stream.write_all(bytemuck::bytes_of(&*buffer)).map_err(|e| {
+        let used = &bytemuck::bytes_of(&*buffer)[..buffer.used_len()];
+        let deadline = Instant::now() + IDLE_TIMEOUT;
+        frame::send_frame(stream.as_raw_fd(), used, deadline).map_err(|f| {
             match peer.check_alive("received every message") {
                 Err(exited) => exited,
-                Ok(()) => socket_error("write to", &path)(e),
+                Ok(()) => socket_error("write to", &path)(f.error),
             }
         })
     })?;
@@ -1175,8 +1181,8 @@ fn peer_socket(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
     let mut buffer: Box<LidarScan> = bytemuck::zeroed_box();
     let mut recorder = Recorder::new(args);
     while !recorder.done {
-        match stream.read_exact(bytemuck::bytes_of_mut(&mut *buffer)) {
-            Ok(()) => {}
+        match frame::read_frame(&mut stream, bytemuck::bytes_of_mut(&mut *buffer)) {
+            Ok(_) => {}
             Err(e)
                 if matches!(
                     e.kind(),

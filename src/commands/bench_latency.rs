@@ -1,15 +1,16 @@
 //! `aeos bench latency FLIGHT.mcap`: the onboard stages under the supervisor, the flight
 //! replayed into them on its recorded schedule, and every stage's latency from the motor
-//! commands' traces.
+//! commands' traces. `--transport copy` moves every message through Unix sockets instead of
+//! iceoryx2 shared memory; `--transport both` runs the flight both ways and compares.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use aeos_bus::BusConfig;
+use aeos_bus::{BusConfig, Transport};
 use aeos_replay::{FlightLog, MessageBuf};
 use aeos_types::{MessageKind, MotorCommand, Odometry};
 use anyhow::Context;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
@@ -37,12 +38,35 @@ pub struct LatencyArgs {
     /// Onboard configuration to start from (default: config/onboard.toml if present).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// How the processes exchange messages: iceoryx2 zero-copy, copies through Unix
+    /// sockets, or both one after the other (zero-copy first) with a side-by-side table.
+    #[arg(long, value_enum, default_value_t = TransportChoice::ZeroCopy)]
+    pub transport: TransportChoice,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum TransportChoice {
+    ZeroCopy,
+    Copy,
+    Both,
+}
+
+impl TransportChoice {
+    fn runs(self) -> &'static [Transport] {
+        match self {
+            TransportChoice::ZeroCopy => &[Transport::ZeroCopy],
+            TransportChoice::Copy => &[Transport::Copy],
+            TransportChoice::Both => &[Transport::ZeroCopy, Transport::Copy],
+        }
+    }
 }
 
 #[derive(Debug, Serialize)]
 struct LatencyReport {
     flight: String,
     speed: String,
+    /// `zero-copy` (iceoryx2) or `copy` (Unix sockets).
+    transport: &'static str,
     scans_in_flight: u64,
     odometry: u64,
     commands: u64,
@@ -58,6 +82,34 @@ struct LatencyReport {
     latency_us: std::collections::BTreeMap<String, LatencyUs>,
     /// Cores, hogs and scheduling of a stress run.
     stress: Option<StressApplied>,
+    /// Deliveries the services' publishers gave up and sequence gaps their subscribers saw,
+    /// summed over the services (from their last status).
+    bus_drops: u64,
+    bus_gaps: u64,
+}
+
+/// `--transport both`: the two runs and copy / zero-copy per stage.
+#[derive(Debug, Serialize)]
+struct ComparisonReport {
+    flight: String,
+    speed: String,
+    zero_copy: LatencyReport,
+    copy: LatencyReport,
+    copy_over_zero_copy: std::collections::BTreeMap<String, Ratios>,
+}
+
+#[derive(Debug, Serialize)]
+struct Ratios {
+    p50: f64,
+    p99: f64,
+    max: f64,
+}
+
+/// What one run needs of the flight.
+struct Flight {
+    path: String,
+    scans: u64,
+    log_seconds: f64,
 }
 
 pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
@@ -69,11 +121,12 @@ pub fn run_with_stress(
     args: LatencyArgs,
     stress: Option<StressArgs>,
 ) -> anyhow::Result<std::process::ExitCode> {
-    if !args.max && !(args.speed > 0.0 && args.speed.is_finite()) {
+    let speed_ok = args.speed > 0.0 && args.speed.is_finite();
+    if !args.max && !speed_ok {
         anyhow::bail!("--speed must be a positive factor, got {}", args.speed);
     }
-    let flight = FlightLog::open(&args.file)?;
-    let summary = flight.summary();
+    let log = FlightLog::open(&args.file)?;
+    let summary = log.summary();
     for needed in ["sensor/lidar", "sensor/imu", "sensor/encoder"] {
         if !summary.topics.contains_key(needed) {
             anyhow::bail!("{} has no {needed}: not a sensor log", args.file.display());
@@ -82,14 +135,60 @@ pub fn run_with_stress(
     let lidar = summary.topics["sensor/lidar"];
     let log_seconds = lidar.last_ns.saturating_sub(lidar.first_ns) as f64 * 1e-9;
     // A simulated flight logs one truth per scan; else one scan per 100 ms of LiDAR data.
-    let scans_in_flight = summary
+    let scans = summary
         .topics
         .get("sim/ground_truth")
         .map_or((log_seconds * 10.0).round() as u64, |t| t.messages);
+    let flight = Flight {
+        path: args.file.display().to_string(),
+        scans,
+        log_seconds,
+    };
     std::fs::create_dir_all(&args.report)
         .with_context(|| format!("cannot create {}", args.report.display()))?;
-    let recorded = args.report.join("pipeline.mcap");
-    let flight_path = args.file.display().to_string();
+    let runs = args.transport.runs();
+    let mut reports = Vec::new();
+    for &transport in runs {
+        // One run keeps the report directory's layout; two get one directory each.
+        let dir = if runs.len() == 1 {
+            args.report.clone()
+        } else {
+            args.report.join(transport.as_str())
+        };
+        let report = run_one(&args, &flight, transport, &dir, stress.as_ref())?;
+        write_report(&report, &dir)?;
+        reports.push(report);
+    }
+    // With both transports, the two side by side (each run's own report is written).
+    if let Ok([zero_copy, copy]) = <[LatencyReport; 2]>::try_from(reports) {
+        let comparison = compare(zero_copy, copy);
+        std::fs::write(
+            args.report.join("report.json"),
+            serde_json::to_string_pretty(&comparison)?,
+        )?;
+        let markdown = comparison_markdown(&comparison);
+        std::fs::write(args.report.join("report.md"), &markdown)?;
+        println!("{markdown}");
+        println!(
+            "wrote {}/{{report.json, report.md}} and each run's report in zero-copy/ and copy/",
+            args.report.display()
+        );
+    }
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// One latency run of the flight over `transport`, its recording and onboard.toml in `dir`.
+fn run_one(
+    args: &LatencyArgs,
+    flight: &Flight,
+    transport: Transport,
+    dir: &Path,
+    stress: Option<&StressArgs>,
+) -> anyhow::Result<LatencyReport> {
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let scans_in_flight = flight.scans;
+    let recorded = dir.join("pipeline.mcap");
+    let flight_path = flight.path.clone();
     let mut replay = vec!["replay".to_string(), flight_path.clone()];
     if args.max {
         replay.push("--max".into());
@@ -131,31 +230,42 @@ pub fn run_with_stress(
         ])
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
-    let path = args.report.join("onboard.toml");
+    let path = dir.join("onboard.toml");
     std::fs::write(&path, toml::to_string(&table)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
     let config = OnboardConfig::load(&path)?;
     let mut bus = BusConfig::from_env();
     if std::env::var_os("AEOS_DOMAIN").is_none() {
-        bus.domain = format!("latency{}", std::process::id());
+        let suffix = match transport {
+            Transport::ZeroCopy => "",
+            Transport::Copy => "c",
+        };
+        bus.domain = format!("latency{}{suffix}", std::process::id());
     }
     if args.max {
         bus.delivery = aeos_bus::Delivery::Lossless;
     }
+    bus.transport = transport;
     let bar = ProgressBar::new(scans_in_flight.max(1));
     bar.set_style(
-        ProgressStyle::with_template(
-            "{spinner} replaying [{bar:30}] {pos}/{len} commands ({elapsed})",
-        )
+        ProgressStyle::with_template(&format!(
+            "{{spinner}} replaying ({}) [{{bar:30}}] {{pos}}/{{len}} commands ({{elapsed}})",
+            transport.as_str()
+        ))
         .unwrap_or_else(|_| ProgressStyle::default_bar())
         .progress_chars("=> "),
     );
+    let (mut bus_drops, mut bus_gaps) = (0u64, 0u64);
     let mut tick = |statuses: &StatusTable| {
         if let Some(s) = statuses.get("controller") {
             bar.set_position(s.messages_out);
         }
+        let known = STAGES.iter().copied().chain(["record", "replay"]);
+        let reported: Vec<_> = known.filter_map(|name| statuses.get(name)).collect();
+        bus_drops = reported.iter().map(|s| s.drops).sum();
+        bus_gaps = reported.iter().map(|s| s.sequence_gaps).sum();
     };
-    let stress = stress.as_ref().map(Stress::start).transpose()?;
+    let stress = stress.map(Stress::start).transpose()?;
     let started = Instant::now();
     let ran = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick));
     let wall_seconds = started.elapsed().as_secs_f64();
@@ -186,39 +296,117 @@ pub fn run_with_stress(
             odometry += 1;
         }
     }
-    let report = LatencyReport {
+    Ok(LatencyReport {
         flight: flight_path,
         speed: if args.max {
             "max".into()
         } else {
             format!("{}x", args.speed)
         },
+        transport: transport.as_str(),
         scans_in_flight,
         odometry,
         commands,
         dropped_scans: scans_in_flight.saturating_sub(commands),
         late_commands: latencies.late,
-        log_seconds,
+        log_seconds: flight.log_seconds,
         wall_seconds,
-        times_real_time: log_seconds / wall_seconds.max(1e-9),
+        times_real_time: flight.log_seconds / wall_seconds.max(1e-9),
         latency_us: latencies.summary(),
         stress: stress_applied,
-    };
+        bus_drops,
+        bus_gaps,
+    })
+}
+
+/// report.json, report.md and latency.png of one run in `dir`; prints the markdown.
+fn write_report(report: &LatencyReport, dir: &Path) -> anyhow::Result<()> {
     std::fs::write(
-        args.report.join("report.json"),
-        serde_json::to_string_pretty(&report)?,
+        dir.join("report.json"),
+        serde_json::to_string_pretty(report)?,
     )?;
-    let markdown = to_markdown(&report);
-    std::fs::write(args.report.join("report.md"), &markdown)?;
-    if let Err(e) = draw(&report, &args.report.join("latency.png")) {
+    let markdown = to_markdown(report);
+    std::fs::write(dir.join("report.md"), &markdown)?;
+    if let Err(e) = draw(report, &dir.join("latency.png")) {
         tracing::warn!("latency.png not drawn: {e:#}");
     }
     println!("{markdown}");
     println!(
         "wrote {}/{{report.json, report.md, latency.png}}",
-        args.report.display()
+        dir.display()
     );
-    Ok(std::process::ExitCode::SUCCESS)
+    Ok(())
+}
+
+const ORDER: [&str; 6] = [
+    "ingest",
+    "lio",
+    "panorama",
+    "uncertainty",
+    "controller",
+    END_TO_END,
+];
+
+fn compare(zero_copy: LatencyReport, copy: LatencyReport) -> ComparisonReport {
+    let ratio = |c: u64, z: u64| (c as f64 / z.max(1) as f64 * 100.0).round() / 100.0;
+    let copy_over_zero_copy = ORDER
+        .iter()
+        .filter_map(|name| {
+            let (z, c) = (
+                zero_copy.latency_us.get(*name)?,
+                copy.latency_us.get(*name)?,
+            );
+            Some((
+                name.to_string(),
+                Ratios {
+                    p50: ratio(c.p50, z.p50),
+                    p99: ratio(c.p99, z.p99),
+                    max: ratio(c.max, z.max),
+                },
+            ))
+        })
+        .collect();
+    ComparisonReport {
+        flight: zero_copy.flight.clone(),
+        speed: zero_copy.speed.clone(),
+        zero_copy,
+        copy,
+        copy_over_zero_copy,
+    }
+}
+
+fn comparison_markdown(c: &ComparisonReport) -> String {
+    let runs = [&c.zero_copy, &c.copy].map(|r| {
+        format!(
+            "{}: {} commands of {} scans, {} dropped scans, {} bus drops, {} gaps, {} late",
+            r.transport,
+            r.commands,
+            r.scans_in_flight,
+            r.dropped_scans,
+            r.bus_drops,
+            r.bus_gaps,
+            r.late_commands
+        )
+    });
+    let mut s = format!(
+        "{} at {}, zero-copy (iceoryx2) then copy (Unix sockets), latency in us and copy / zero-copy:\n{}\n{}\n\n",
+        c.flight, c.speed, runs[0], runs[1]
+    );
+    s.push_str("| stage | p50 zero-copy | p50 copy | x | p99 zero-copy | p99 copy | x | max zero-copy | max copy | x |\n|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+    for name in ORDER {
+        let (Some(z), Some(k), Some(r)) = (
+            c.zero_copy.latency_us.get(name),
+            c.copy.latency_us.get(name),
+            c.copy_over_zero_copy.get(name),
+        ) else {
+            continue;
+        };
+        s.push_str(&format!(
+            "| {name} | {} | {} | {:.2} | {} | {} | {:.2} | {} | {} | {:.2} |\n",
+            z.p50, k.p50, r.p50, z.p99, k.p99, r.p99, z.max, k.max, r.max
+        ));
+    }
+    s
 }
 
 fn to_markdown(r: &LatencyReport) -> String {
@@ -236,19 +424,12 @@ fn to_markdown(r: &LatencyReport) -> String {
         )
     });
     let mut s = format!(
-        "{} at {}{stress}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
-        r.flight, r.speed, r.scans_in_flight, r.odometry, r.commands, r.dropped_scans, r.late_commands,
-        r.log_seconds, r.wall_seconds, r.times_real_time
+        "{} at {} over {}{stress}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period, {} bus drops, {} sequence gaps; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
+        r.flight, r.speed, r.transport, r.scans_in_flight, r.odometry, r.commands, r.dropped_scans, r.late_commands,
+        r.bus_drops, r.bus_gaps, r.log_seconds, r.wall_seconds, r.times_real_time
     );
     s.push_str("| stage | n | p50 us | p90 us | p99 us | p99.9 us | max us |\n|---|---:|---:|---:|---:|---:|---:|\n");
-    let order = [
-        "ingest",
-        "lio",
-        "panorama",
-        "uncertainty",
-        "controller",
-        END_TO_END,
-    ];
+    let order = ORDER;
     for name in order {
         if let Some(l) = r.latency_us.get(name) {
             s.push_str(&format!(
@@ -263,14 +444,7 @@ fn to_markdown(r: &LatencyReport) -> String {
 /// One row per stage: dots at p50, p90, p99, p99.9 and max on a log time axis
 /// (10 us .. 1 s), darker for higher percentiles.
 fn draw(r: &LatencyReport, path: &Path) -> anyhow::Result<()> {
-    let order = [
-        "ingest",
-        "lio",
-        "panorama",
-        "uncertainty",
-        "controller",
-        END_TO_END,
-    ];
+    let order = ORDER;
     let (width, row) = (900.0, 40.0);
     let mut canvas = Canvas::fit(
         (0.0, 0.0),

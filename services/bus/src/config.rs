@@ -12,6 +12,37 @@ pub enum Delivery {
     Lossless,
 }
 
+/// How messages of the data topics move between processes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum Transport {
+    /// iceoryx2 shared memory: the subscriber reads the publisher's sample in place.
+    #[default]
+    ZeroCopy,
+    /// Each message copied through a Unix domain socket per topic (the publisher listens,
+    /// subscribers connect), to measure what zero-copy saves. The iceoryx2 node itself, and
+    /// with it `aeos/status`, dead-node cleanup and `aeos up`'s checks, stays as it is.
+    Copy,
+}
+
+impl Transport {
+    /// The name used by `AEOS_TRANSPORT` and the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Transport::ZeroCopy => "zero-copy",
+            Transport::Copy => "copy",
+        }
+    }
+
+    /// The transport of a name, `zero-copy` or `copy`.
+    pub fn parse(name: &str) -> Option<Self> {
+        match name {
+            "zero-copy" => Some(Transport::ZeroCopy),
+            "copy" => Some(Transport::Copy),
+            _ => None,
+        }
+    }
+}
+
 /// Where and how a process joins the bus.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BusConfig {
@@ -21,6 +52,7 @@ pub struct BusConfig {
     /// Longest wait for a full subscriber in [`Delivery::Lossless`]; a peer that takes longer
     /// is treated as dead for that sample.
     pub max_block: Duration,
+    pub transport: Transport,
     /// iceoryx2's own configuration file, if any.
     pub iceoryx2_config: Option<PathBuf>,
 }
@@ -28,6 +60,7 @@ pub struct BusConfig {
 /// Environment variables read by [`BusConfig::from_env`].
 pub const ENV_DOMAIN: &str = "AEOS_DOMAIN";
 pub const ENV_DELIVERY: &str = "AEOS_DELIVERY";
+pub const ENV_TRANSPORT: &str = "AEOS_TRANSPORT";
 pub const ENV_ICEORYX2_CONFIG: &str = "AEOS_ICEORYX2_CONFIG";
 
 impl Default for BusConfig {
@@ -36,14 +69,15 @@ impl Default for BusConfig {
             domain: "aeos".to_string(),
             delivery: Delivery::Realtime,
             max_block: Duration::from_secs(2),
+            transport: Transport::ZeroCopy,
             iceoryx2_config: None,
         }
     }
 }
 
 impl BusConfig {
-    /// Defaults, overridden by `AEOS_DOMAIN`, `AEOS_DELIVERY` (`realtime` | `lossless`) and
-    /// `AEOS_ICEORYX2_CONFIG`; without the last, `config/iceoryx2.toml` in the working
+    /// Defaults, overridden by `AEOS_DOMAIN`, `AEOS_DELIVERY` (`realtime` | `lossless`),
+    /// `AEOS_TRANSPORT` (`zero-copy` | `copy`) and `AEOS_ICEORYX2_CONFIG`; without the last, `config/iceoryx2.toml` in the working
     /// directory is used when it exists.
     pub fn from_env() -> Self {
         let mut config = Self::default();
@@ -58,6 +92,14 @@ impl BusConfig {
                 "realtime" => config.delivery = Delivery::Realtime,
                 other => tracing::warn!(
                     "{ENV_DELIVERY}={other:?} is neither 'realtime' nor 'lossless'; using realtime"
+                ),
+            }
+        }
+        if let Ok(transport) = std::env::var(ENV_TRANSPORT) {
+            match Transport::parse(&transport) {
+                Some(t) => config.transport = t,
+                None => tracing::warn!(
+                    "{ENV_TRANSPORT}={transport:?} is neither 'zero-copy' nor 'copy'; using zero-copy"
                 ),
             }
         }
@@ -82,6 +124,7 @@ impl BusConfig {
                     Delivery::Lossless => "lossless".to_string(),
                 },
             ),
+            (ENV_TRANSPORT, self.transport.as_str().to_string()),
         ];
         if let Some(path) = &self.iceoryx2_config {
             env.push((ENV_ICEORYX2_CONFIG, path.display().to_string()));
@@ -92,5 +135,26 @@ impl BusConfig {
     /// The shared-memory file prefix of this domain.
     pub fn prefix(&self) -> String {
         format!("{}_", self.domain)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn transport_names_round_trip_and_go_to_children() {
+        for t in [Transport::ZeroCopy, Transport::Copy] {
+            assert_eq!(Transport::parse(t.as_str()), Some(t));
+        }
+        assert_eq!(Transport::parse("shm"), None);
+        let config = BusConfig {
+            transport: Transport::Copy,
+            ..BusConfig::default()
+        };
+        assert!(config
+            .to_env()
+            .contains(&(ENV_TRANSPORT, "copy".to_string())));
+        assert_eq!(BusConfig::default().transport, Transport::ZeroCopy);
     }
 }

@@ -32,6 +32,21 @@ pub enum BusError {
     UnknownTopic { topic: String, known: String },
     #[error("waiting for events failed: {reason}")]
     Wait { reason: String },
+    #[error("topic {topic}: cannot {op} the socket {}: {error}", path.display())]
+    Socket {
+        topic: String,
+        path: std::path::PathBuf,
+        op: &'static str,
+        error: std::io::Error,
+    },
+    #[error(
+        "topic {topic}: a live publisher already listens on {} (the copy transport takes one publisher per topic)",
+        path.display()
+    )]
+    TopicTaken {
+        topic: String,
+        path: std::path::PathBuf,
+    },
 }
 
 pub(crate) fn reason(e: impl core::fmt::Debug) -> String {

@@ -7,6 +7,9 @@
 //! Large payloads are never built on the stack: [`Publisher::loan_zeroed`] hands out a
 //! zeroed message already in shared memory, the stage writes into it, [`Loan::send`]
 //! publishes it and wakes the subscribers.
+//!
+//! With [`Transport::Copy`] (`AEOS_TRANSPORT=copy`) the same types move every data topic's
+//! messages through Unix domain sockets instead (see [`uds`]), to measure the zero-copy gain.
 
 mod clock;
 mod config;
@@ -16,10 +19,11 @@ mod node;
 mod publisher;
 mod status;
 mod subscriber;
+pub mod uds;
 mod waiter;
 
 pub use clock::{monotonic_ns, sleep_until};
-pub use config::{BusConfig, Delivery};
+pub use config::{BusConfig, Delivery, Transport};
 
 pub use dynamic::{
     kind_of_topic, open_byte_publisher, open_byte_subscriber, BytePublisher, ByteSubscriber,

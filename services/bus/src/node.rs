@@ -1,12 +1,12 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use aeos_types::Message;
+use aeos_types::{Message, ServiceStatus};
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
 use crate::error::reason;
-use crate::{BusConfig, BusError, Publisher, Subscriber, Waiter};
+use crate::{BusConfig, BusError, Publisher, Subscriber, Transport, Waiter};
 
 pub(crate) type PubSubFactory<T> =
     iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, T, ()>;
@@ -60,6 +60,9 @@ impl Bus {
     }
 
     pub fn publisher<T: Message>(&self) -> Result<Publisher<T>, BusError> {
+        if self.copies::<T>() {
+            return Publisher::create_copy(&self.config);
+        }
         Publisher::create(
             self.open_pubsub::<T>()?,
             self.open_event(T::TOPIC)?,
@@ -68,11 +71,23 @@ impl Bus {
     }
 
     pub fn subscriber<T: Message>(&self) -> Result<Subscriber<T>, BusError> {
+        if self.copies::<T>() {
+            return Ok(Subscriber::create_copy(&self.config.domain));
+        }
         Subscriber::create(self.open_pubsub::<T>()?, self.open_event(T::TOPIC)?)
     }
 
     pub fn waiter(&self) -> Result<Waiter, BusError> {
-        Waiter::create()
+        match self.config.transport {
+            Transport::ZeroCopy => Waiter::create(),
+            Transport::Copy => Ok(Waiter::create_copy()),
+        }
+    }
+
+    /// Whether `T` goes through the copy transport: every topic but the services' status,
+    /// which is the node's own reporting and stays on iceoryx2.
+    fn copies<T: Message>(&self) -> bool {
+        self.config.transport == Transport::Copy && T::TOPIC != ServiceStatus::TOPIC
     }
 
     /// True once SIGINT or SIGTERM has arrived.
@@ -161,6 +176,8 @@ impl Bus {
                     }
                 }
             }
+            // The copy transport's socket directory, once its publishers are gone.
+            let _ = std::fs::remove_dir(crate::uds::socket_dir(&config.domain));
         }
         Ok(Self::shared_memory_files(config))
     }

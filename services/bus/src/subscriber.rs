@@ -6,6 +6,7 @@ use iceoryx2::prelude::*;
 
 use crate::error::reason;
 use crate::node::{EventFactory, PubSubFactory};
+use crate::uds::UdsSubscriber;
 use crate::BusError;
 
 /// What a subscriber has seen so far.
@@ -18,13 +19,29 @@ pub struct SubscriberStats {
     pub resets: u64,
 }
 
-/// Receives `T` from its topic, in shared memory, and counts sequence gaps.
+/// Receives `T` from its topic, in shared memory (or with the copy transport, copied into
+/// its own buffer), and counts sequence gaps.
 pub struct Subscriber<T: Message> {
-    port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
-    listener: Listener<ipc::Service>,
-    service: PubSubFactory<T>,
+    port: Port<T>,
     last_seq: Cell<Option<u64>>,
     stats: Cell<SubscriberStats>,
+}
+
+// One per port, made once and never moved on the hot path: boxing would only add a hop.
+#[allow(clippy::large_enum_variant)]
+enum Port<T: Message> {
+    ZeroCopy {
+        port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
+        listener: Listener<ipc::Service>,
+        service: PubSubFactory<T>,
+    },
+    Copy(UdsSubscriber<T>),
+}
+
+/// What a waiter waits on for a subscriber.
+pub(crate) enum WaitSource<'a> {
+    Listener(&'a Listener<ipc::Service>),
+    Link(&'a std::sync::Arc<std::sync::Mutex<crate::uds::Link>>),
 }
 
 impl<T: Message> Subscriber<T> {
@@ -41,17 +58,28 @@ impl<T: Message> Subscriber<T> {
             .listener_builder()
             .create()
             .map_err(|e| port_error::<T>("listener", e))?;
-        Ok(Self {
+        Ok(Self::with_port(Port::ZeroCopy {
             port,
             listener,
             service,
+        }))
+    }
+
+    /// A subscriber of the copy transport; it connects to the topic's socket lazily.
+    pub(crate) fn create_copy(domain: &str) -> Self {
+        Self::with_port(Port::Copy(UdsSubscriber::create(domain)))
+    }
+
+    fn with_port(port: Port<T>) -> Self {
+        Self {
+            port,
             last_seq: Cell::new(None),
             stats: Cell::new(SubscriberStats::default()),
-        })
+        }
     }
 
     /// Calls `on_message` for every message waiting, oldest first, without copying it out of
-    /// shared memory; returns how many there were.
+    /// shared memory (the copy transport has copied it already); returns how many there were.
     pub fn drain(&self, mut on_message: impl FnMut(&T)) -> Result<usize, BusError> {
         self.clear_wakeups();
         let mut count = 0;
@@ -63,7 +91,16 @@ impl<T: Message> Subscriber<T> {
 
     /// Calls `on_message` for the oldest waiting message, if any.
     pub fn receive_one(&self, mut on_message: impl FnMut(&T)) -> Result<bool, BusError> {
-        let sample = self.port.receive().map_err(|e| BusError::Receive {
+        let port = match &self.port {
+            Port::ZeroCopy { port, .. } => port,
+            Port::Copy(sockets) => {
+                return sockets.receive_one(|message| {
+                    self.account(message.trace().seq);
+                    on_message(message);
+                })
+            }
+        };
+        let sample = port.receive().map_err(|e| BusError::Receive {
             topic: T::TOPIC.to_string(),
             reason: reason(e),
         })?;
@@ -75,10 +112,13 @@ impl<T: Message> Subscriber<T> {
         Ok(true)
     }
 
-    /// Consumes pending wake-up events so that the next wait sleeps until new data.
+    /// Consumes pending wake-up events so that the next wait sleeps until new data (with the
+    /// copy transport the data itself is the wake-up: nothing to consume).
     pub fn clear_wakeups(&self) {
-        if let Err(e) = self.listener.try_wait(|_| {}) {
-            tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
+        if let Port::ZeroCopy { listener, .. } = &self.port {
+            if let Err(e) = listener.try_wait(|_| {}) {
+                tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
+            }
         }
     }
 
@@ -114,11 +154,17 @@ impl<T: Message> Subscriber<T> {
 
     /// Publishers connected now.
     pub fn publisher_count(&self) -> usize {
-        self.service.dynamic_config().number_of_publishers()
+        match &self.port {
+            Port::ZeroCopy { service, .. } => service.dynamic_config().number_of_publishers(),
+            Port::Copy(sockets) => sockets.publisher_count(),
+        }
     }
 
-    pub(crate) fn listener(&self) -> &Listener<ipc::Service> {
-        &self.listener
+    pub(crate) fn wait_source(&self) -> WaitSource<'_> {
+        match &self.port {
+            Port::ZeroCopy { listener, .. } => WaitSource::Listener(listener),
+            Port::Copy(sockets) => WaitSource::Link(sockets.link()),
+        }
     }
 }
 

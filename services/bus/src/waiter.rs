@@ -5,6 +5,8 @@ use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::error::reason;
+use crate::subscriber::WaitSource;
+use crate::uds::{PollWaiter, Source};
 use crate::{BusError, Subscriber};
 
 /// Why [`Waiter::wait`] returned.
@@ -20,12 +22,40 @@ pub enum Wake {
 
 /// Sleeps until an attached subscriber has data, a timeout passes, or a stop signal comes.
 pub struct Waiter {
-    waitset: WaitSet<ipc::Service>,
+    inner: Inner,
+}
+
+enum Inner {
+    /// iceoryx2's WaitSet on the subscribers' listeners.
+    ZeroCopy(WaitSet<ipc::Service>),
+    /// The copy transport: poll on the subscribers' sockets (and on the listeners of topics
+    /// that stay on shared memory).
+    Copy(PollWaiter),
 }
 
 /// Keeps a subscriber attached to a [`Waiter`] while it lives.
 pub struct Attachment<'a> {
-    _guard: WaitSetGuard<'a, 'a, ipc::Service>,
+    _inner: AttachmentInner<'a>,
+}
+
+enum AttachmentInner<'a> {
+    ZeroCopy {
+        _guard: WaitSetGuard<'a, 'a, ipc::Service>,
+    },
+    Copy {
+        _guard: CopyAttachment<'a>,
+    },
+}
+
+struct CopyAttachment<'a> {
+    waiter: &'a PollWaiter,
+    id: u64,
+}
+
+impl Drop for CopyAttachment<'_> {
+    fn drop(&mut self) {
+        self.waiter.detach(self.id);
+    }
 }
 
 impl Waiter {
@@ -33,30 +63,71 @@ impl Waiter {
         let waitset = WaitSetBuilder::new()
             .create::<ipc::Service>()
             .map_err(|e| BusError::Wait { reason: reason(e) })?;
-        Ok(Self { waitset })
+        Ok(Self {
+            inner: Inner::ZeroCopy(waitset),
+        })
+    }
+
+    pub(crate) fn create_copy() -> Self {
+        Self {
+            inner: Inner::Copy(PollWaiter::create()),
+        }
     }
 
     pub fn attach<'a, T: Message>(
         &'a self,
         subscriber: &'a Subscriber<T>,
     ) -> Result<Attachment<'a>, BusError> {
-        let guard = self
-            .waitset
-            .attach_notification(subscriber.listener())
-            .map_err(|e| BusError::Wait {
-                reason: format!("cannot attach {}: {e:?}", T::TOPIC),
-            })?;
-        Ok(Attachment { _guard: guard })
+        let inner = match (&self.inner, subscriber.wait_source()) {
+            (Inner::ZeroCopy(waitset), WaitSource::Listener(listener)) => {
+                let guard = waitset
+                    .attach_notification(listener)
+                    .map_err(|e| BusError::Wait {
+                        reason: format!("cannot attach {}: {e:?}", T::TOPIC),
+                    })?;
+                AttachmentInner::ZeroCopy { _guard: guard }
+            }
+            (Inner::ZeroCopy(_), WaitSource::Link(_)) => {
+                return Err(BusError::Wait {
+                    reason: format!(
+                        "cannot attach {}: a copy-transport subscriber to a zero-copy waiter",
+                        T::TOPIC
+                    ),
+                })
+            }
+            (Inner::Copy(waiter), WaitSource::Listener(listener)) => {
+                // SAFETY: the descriptor belongs to the listener, which outlives the
+                // attachment ('a); it is only polled, never closed here.
+                let fd = unsafe { listener.file_descriptor().native_handle() };
+                AttachmentInner::Copy {
+                    _guard: CopyAttachment {
+                        waiter,
+                        id: waiter.attach(Source::Fd(fd)),
+                    },
+                }
+            }
+            (Inner::Copy(waiter), WaitSource::Link(link)) => AttachmentInner::Copy {
+                _guard: CopyAttachment {
+                    waiter,
+                    id: waiter.attach(Source::Link(link.clone())),
+                },
+            },
+        };
+        Ok(Attachment { _inner: inner })
     }
 
     /// Blocks until events, `timeout`, or a stop signal.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
+        let waitset = match &self.inner {
+            Inner::ZeroCopy(waitset) => waitset,
+            Inner::Copy(waiter) => return waiter.wait(timeout),
+        };
         let mut woke = false;
-        let result = if self.waitset.is_empty() {
+        let result = if waitset.is_empty() {
             std::thread::sleep(timeout);
             Ok(WaitSetRunResult::AllEventsHandled)
         } else {
-            self.waitset.wait_and_process_once_with_timeout(
+            waitset.wait_and_process_once_with_timeout(
                 |_| {
                     woke = true;
                     CallbackProgression::Continue

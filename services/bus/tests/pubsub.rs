@@ -9,6 +9,7 @@ fn config(test: &str, delivery: Delivery) -> BusConfig {
         delivery,
         max_block: Duration::from_millis(50),
         iceoryx2_config: None,
+        ..BusConfig::default()
     }
 }
 
