@@ -27,8 +27,9 @@ pub struct ControllerConfig {
     /// random. Default "fixed-fast": full coverage of the scene until the uncertainty
     /// profile and the panorama flow.
     pub fallback_policy: Policy,
-    /// Seconds from the first step during which the fallback policy runs even when every
-    /// input is there, so that the local map sees a full turn before the policy chooses.
+    /// Seconds from the first step during which the MPC policies (mpc, nn-only, aeos) run
+    /// the fallback even when every input is there, so that the local map sees a full turn
+    /// before they choose; the fixed-rate and random policies start at once.
     /// Default 1 s (a full turn at the fallback's 8 rad/s).
     pub warmup_s: f64,
     /// fixed-slow speed (rad/s), default 1.

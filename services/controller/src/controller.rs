@@ -161,8 +161,8 @@ impl Controller {
             self.last_missing = missing;
         }
         let first_step_ns = *self.first_step_ns.get_or_insert(inputs.time_ns);
-        let warming_up =
-            (inputs.time_ns.saturating_sub(first_step_ns) as f64) < self.config.warmup_s * 1e9;
+        let warming_up = requested.uses_solver()
+            && (inputs.time_ns.saturating_sub(first_step_ns) as f64) < self.config.warmup_s * 1e9;
         let applied = if missing.is_some() || warming_up {
             self.config.fallback_policy
         } else {

@@ -144,6 +144,17 @@ fn the_fallback_runs_through_the_warm_up_then_the_policy() {
             "{time_ns}"
         );
     }
+    let config = ControllerConfig {
+        policy: Policy::FixedSlow,
+        ..ControllerConfig::default()
+    };
+    let mut slow = Controller::new(config, NeuralCostMap::seeded(1)).unwrap();
+    let report = slow.step(&at(2_000_000_000), &mut out).unwrap();
+    assert_eq!(
+        report.applied,
+        Policy::FixedSlow,
+        "no warm-up for fixed rates"
+    );
 }
 
 #[test]
