@@ -2,12 +2,13 @@
 //! settings (2,000 messages after 100 warm-up, 2 ms apart, 24,000 points), printed as a
 //! Markdown table. Runs without the `aeos` CLI: it spawns itself as the peer.
 //!
-//! Optional settings: `--messages N`, `--warmup N`, `--period-us N`, `--points N`, `--json`.
+//! Optional settings: `--messages N`, `--warmup N`, `--period-us N`, `--points N`,
+//! `--wake event|poll|both` (default both), `--json`.
 
 use std::process::{Command, ExitCode};
 use std::time::Duration;
 
-use aeos_bench::transport::{run_hop_bench, run_hop_peer, HopBenchConfig};
+use aeos_bench::transport::{run_hop_bench, run_hop_peer, HopBenchConfig, WakeMode};
 
 /// First argument of the re-executed benchmark when it is the peer.
 const PEER: &str = "__aeos_transport_peer";
@@ -42,6 +43,20 @@ fn main() -> ExitCode {
             "--warmup" => number(arg).map(|v| config.warmup = v as usize),
             "--period-us" => number(arg).map(|v| config.period = Duration::from_micros(v)),
             "--points" => number(arg).map(|v| config.points = v as usize),
+            "--wake" => match rest.next().map(|v| WakeMode::parse_selection(v)) {
+                Some(Ok(wake)) => {
+                    config.wake = wake;
+                    Some(())
+                }
+                Some(Err(e)) => {
+                    eprintln!("{e}");
+                    None
+                }
+                None => {
+                    eprintln!("--wake needs event | poll | both");
+                    None
+                }
+            },
             "--json" => {
                 json = true;
                 Some(())

@@ -1,15 +1,27 @@
 //! The transport hop benchmark: one publish -> receive hop of a full [`LidarScan`]
-//! (576,128 bytes, up to 24,000 points) between two processes, measured two ways in one run.
+//! (576,128 bytes, up to 24,000 points) between two processes, measured two ways (two
+//! transports) times two wake modes in one run.
 //!
 //! - **zero-copy**: `aeos-bus` (iceoryx2). The publisher loans a zeroed sample in shared
 //!   memory, writes every point and the trace in place, stamps `Stage::Source` with
-//!   [`monotonic_ns`] immediately before `send()`. The peer sleeps in its [`Waiter`] (event
-//!   wake-up, no spinning), drains, stamps on receipt, then reads the payload.
+//!   [`monotonic_ns`] immediately before `send()`.
 //! - **copy**: a Unix domain stream socket, framed as the bus's copy transport frames it
 //!   ([`aeos_bus::uds::frame`]). The publisher fills the same struct in a heap buffer,
 //!   stamps immediately before sending it as one frame of its used bytes (all of them for a
-//!   full scan); the peer's blocking read of the frame into its own preallocated buffer is
-//!   its wake-up, then it stamps.
+//!   full scan); the peer reads the frame into its own preallocated buffer.
+//!
+//! The wake modes ([`WakeMode`]) are how the peer learns that a message is there:
+//!
+//! - **event**: it sleeps until woken: in its [`Waiter`] (iceoryx2 event, no spinning), then
+//!   drains; or in a blocking read of the socket. Its wake-up is part of the figure.
+//! - **poll**: it spins on a non-blocking receive (the subscriber's `receive_one`; a
+//!   non-blocking `read` of the socket), so the figure is the transport's own cost: publish
+//!   plus the bytes reaching the receiver's `&LidarScan`. It keeps one core busy.
+//!
+//! In every mode the peer reads, before it stamps receipt, what [`check_scan`] checks: the
+//! sequence number, `Source` stamp and length in the 128-byte header and the sequence tag of
+//! the first and the last used point, so that zero-copy is not a pointer pass that never
+//! touches the data (4 of the message's 9,002 cache lines; see [`RECEIVER_READS`]).
 //!
 //! Both send the same number of messages at the same period, paced by absolute deadlines, so
 //! that queues stay empty and the figure is one hop, not throughput. The latency of a message
@@ -23,7 +35,7 @@
 
 use std::fmt;
 use std::fs;
-use std::io;
+use std::io::{self, Read};
 use std::os::fd::AsRawFd;
 use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::{Path, PathBuf};
@@ -32,7 +44,7 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
 use aeos_bus::uds::frame;
-use aeos_bus::{monotonic_ns, Bus, BusConfig, BusError, Delivery, Wake};
+use aeos_bus::{monotonic_ns, Bus, BusConfig, BusError, Delivery, Subscriber, Wake};
 use aeos_types::{LidarScan, Message, ScanPoint, Stage, SCAN_MAX_POINTS};
 use hdrhistogram::Histogram;
 
@@ -52,6 +64,17 @@ const END_MARKER_INTERVAL: Duration = Duration::from_millis(20);
 /// Largest latency the histogram holds (larger ones are recorded as this).
 const HISTOGRAM_MAX_NS: u64 = 60_000_000_000;
 
+/// Idle spins of a polling peer between two looks at the clock and the stop signal.
+const POLL_CHECK_EVERY: u32 = 1024;
+/// Largest `warmup + messages`: the sequence tag in the points is an `f32`, exact up to 2^24.
+const MAX_TOTAL_MESSAGES: usize = 1 << 24;
+
+/// What the receiver reads of every message before it stamps receipt, as the report says it.
+pub const RECEIVER_READS: &str = "the receiver stamps receipt only after reading seq, Source \
+    stamp and len in the 128-byte header and the seq tag of the first and the last used point \
+    (4 of 9,002 cache lines; zero-copy reads them in the publisher's shared memory, copy in \
+    its own buffer once the whole frame is in)";
+
 const RESULT_MAGIC: &[u8; 8] = b"AEOSHOP1";
 const ERROR_MAGIC: &[u8; 8] = b"AEOSERR1";
 
@@ -68,17 +91,65 @@ pub struct HopBenchConfig {
     /// Points written into every scan (at most `SCAN_MAX_POINTS`); the whole struct is sent
     /// either way.
     pub points: usize,
+    /// Wake modes measured, in this order, each with both transports and the same messages.
+    pub wake: Vec<WakeMode>,
 }
 
 impl Default for HopBenchConfig {
-    /// 2,000 messages after 100 warm-up ones, one every 2 ms, 24,000 points each.
+    /// 2,000 messages after 100 warm-up ones, one every 2 ms, 24,000 points each; event then
+    /// poll.
     fn default() -> Self {
         Self {
             messages: 2_000,
             warmup: 100,
             period: Duration::from_millis(2),
             points: SCAN_MAX_POINTS,
+            wake: WakeMode::ALL.to_vec(),
         }
+    }
+}
+
+/// How the receiving peer learns that a message has come.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WakeMode {
+    /// It sleeps until woken (iceoryx2 event listener; blocking socket read).
+    Event,
+    /// It spins on a non-blocking receive and keeps one core busy.
+    Poll,
+}
+
+impl WakeMode {
+    pub const ALL: [WakeMode; 2] = [WakeMode::Event, WakeMode::Poll];
+
+    /// The name in arguments and reports: `event` or `poll`.
+    pub fn arg(self) -> &'static str {
+        match self {
+            WakeMode::Event => "event",
+            WakeMode::Poll => "poll",
+        }
+    }
+
+    /// `event`, `poll` or `both` (event then poll).
+    pub fn parse_selection(arg: &str) -> Result<Vec<WakeMode>, BenchError> {
+        match arg {
+            "both" => Ok(WakeMode::ALL.to_vec()),
+            _ => WakeMode::ALL
+                .into_iter()
+                .find(|w| w.arg() == arg)
+                .map(|w| vec![w])
+                .ok_or_else(|| {
+                    BenchError::Config(format!(
+                        "unknown wake mode {arg:?} (expected event | poll | both)"
+                    ))
+                }),
+        }
+    }
+}
+
+impl fmt::Display for WakeMode {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.arg())
     }
 }
 
@@ -125,7 +196,7 @@ impl LatencySummary {
     }
 }
 
-/// Both transports side by side.
+/// Both transports side by side, in every wake mode measured.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct HopReport {
     /// Bytes of one message (`size_of::<LidarScan>()`), the same on both transports.
@@ -134,6 +205,16 @@ pub struct HopReport {
     pub points: usize,
     /// Time between two sends, in microseconds.
     pub period_us: f64,
+    /// What the receiver reads of each message before it stamps receipt.
+    pub receiver_reads: String,
+    /// One per wake mode, in the order measured.
+    pub modes: Vec<WakeReport>,
+}
+
+/// Both transports in one wake mode.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct WakeReport {
+    pub wake: WakeMode,
     pub zero_copy: LatencySummary,
     pub copy: LatencySummary,
     /// Measured messages that reached no subscriber, counted by the publisher: real-time
@@ -148,8 +229,13 @@ pub struct HopReport {
 }
 
 impl HopReport {
-    /// A small table, transport | n | p50 | p90 | p99 | p99.9 | max in microseconds, and the
-    /// ratios.
+    /// The results of one wake mode, if it was measured.
+    pub fn mode(&self, wake: WakeMode) -> Option<&WakeReport> {
+        self.modes.iter().find(|m| m.wake == wake)
+    }
+
+    /// A small table, transport | wake | n | p50 | p90 | p99 | p99.9 | max in microseconds,
+    /// the ratios per wake mode, and what the receiver does.
     pub fn to_markdown(&self) -> String {
         let mut s = format!(
             "Transport hop: one {} byte LidarScan ({} points) every {:.1} ms, \
@@ -158,26 +244,48 @@ impl HopReport {
             self.points,
             self.period_us / 1000.0
         );
-        s.push_str("| transport | n | p50 | p90 | p99 | p99.9 | max |\n");
-        s.push_str("|---|---:|---:|---:|---:|---:|---:|\n");
-        for (name, l) in [
-            (Transport::ZeroCopy.label(), &self.zero_copy),
-            (Transport::Socket.label(), &self.copy),
-        ] {
+        s.push_str("| transport | wake | n | p50 | p90 | p99 | p99.9 | max |\n");
+        s.push_str("|---|---|---:|---:|---:|---:|---:|---:|\n");
+        for m in &self.modes {
+            for (name, l) in [
+                (Transport::ZeroCopy.label(), &m.zero_copy),
+                (Transport::Socket.label(), &m.copy),
+            ] {
+                s.push_str(&format!(
+                    "| {name} | {} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+                    m.wake, l.n, l.p50_us, l.p90_us, l.p99_us, l.p999_us, l.max_us
+                ));
+            }
+        }
+        s.push('\n');
+        for m in &self.modes {
             s.push_str(&format!(
-                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
-                l.n, l.p50_us, l.p90_us, l.p99_us, l.p999_us, l.max_us
+                "copy / zero-copy, {}: p50 x{:.1}, p99 x{:.1}\n",
+                m.wake, m.p50_ratio, m.p99_ratio
             ));
         }
-        s.push_str(&format!(
-            "\ncopy / zero-copy: p50 x{:.1}, p99 x{:.1}\n",
-            self.p50_ratio, self.p99_ratio
-        ));
-        if self.zero_copy_lost > 0 {
-            s.push_str(&format!(
-                "zero-copy: {} measured message(s) dropped by real-time delivery\n",
-                self.zero_copy_lost
-            ));
+        for m in &self.modes {
+            if m.zero_copy_lost > 0 {
+                s.push_str(&format!(
+                    "zero-copy, {}: {} measured message(s) dropped by real-time delivery\n",
+                    m.wake, m.zero_copy_lost
+                ));
+            }
+        }
+        s.push_str(&format!("\nWhat is touched: {RECEIVER_READS}.\n"));
+        for m in &self.modes {
+            s.push_str(match m.wake {
+                WakeMode::Event => {
+                    "event: the receiver sleeps until woken (iceoryx2 event listener; blocking \
+                     socket read): its wake-up is in the figure.\n"
+                }
+                WakeMode::Poll => {
+                    "poll: the receiver spins on a non-blocking receive (iceoryx2 subscriber \
+                     receive; non-blocking socket read) and keeps one core busy while it runs; \
+                     nothing is pinned. The copy publisher still waits for room in the socket \
+                     buffer when a frame is larger than it.\n"
+                }
+            });
         }
         s
     }
@@ -341,12 +449,21 @@ fn fill_scan(scan: &mut LidarScan, seq: u64, points: usize) {
     }
 }
 
-/// Reads what [`fill_scan`] wrote that a receiver can check without knowing more: the length
-/// and the last point.
+/// Reads what [`fill_scan`] wrote that a receiver can check without knowing more: the
+/// length, the `Source` stamp, and the sequence tag of the first and the last point (the
+/// header's two cache lines, the first point's and the last point's: see [`RECEIVER_READS`]).
 fn check_scan(scan: &LidarScan, points: usize) -> Result<(), String> {
     let n = points.min(SCAN_MAX_POINTS);
     if scan.len as usize != n {
         return Err(format!("len {} instead of {n}", scan.len));
+    }
+    if let Some(first) = scan.points().first() {
+        let expected_y = scan.trace.seq as f32;
+        if first.x != 0.0 || first.y != expected_y || first.offset_ns != 0 {
+            return Err(format!(
+                "first point {first:?} is not the one written (x 0, y {expected_y})"
+            ));
+        }
     }
     if let Some(last) = scan.points().last() {
         let expected_x = (n - 1) as f32;
@@ -370,8 +487,9 @@ fn check_scan(scan: &LidarScan, points: usize) -> Result<(), String> {
 
 static RUNS: AtomicU64 = AtomicU64::new(0);
 
-/// Runs both transports, zero-copy first. `spawn_peer(args)` must start the subscriber side as
-/// a separate process that calls [`run_hop_peer`] with `args`.
+/// Runs both transports, zero-copy first, in each wake mode of the configuration in turn.
+/// `spawn_peer(args)` must start the subscriber side as a separate process that calls
+/// [`run_hop_peer`] with `args`.
 pub fn run_hop_bench(
     config: &HopBenchConfig,
     spawn_peer: &dyn Fn(&[String]) -> io::Result<Child>,
@@ -388,6 +506,25 @@ pub fn run_hop_bench(
     if config.period.is_zero() {
         return Err(BenchError::Config("period must be positive".into()));
     }
+    if config.messages.saturating_add(config.warmup) > MAX_TOTAL_MESSAGES {
+        return Err(BenchError::Config(format!(
+            "messages + warmup must be at most {MAX_TOTAL_MESSAGES}"
+        )));
+    }
+    if config.wake.is_empty() {
+        return Err(BenchError::Config(
+            "at least one wake mode is needed".into(),
+        ));
+    }
+    if WakeMode::ALL
+        .iter()
+        .any(|w| config.wake.iter().filter(|c| *c == w).count() > 1)
+    {
+        return Err(BenchError::Config(format!(
+            "wake modes {:?} name one twice",
+            config.wake
+        )));
+    }
     // Unique per process and run: tests may run several benchmarks in one process.
     let tag = format!(
         "{}_{}",
@@ -395,27 +532,38 @@ pub fn run_hop_bench(
         RUNS.fetch_add(1, Ordering::Relaxed)
     );
     tracing::info!(
-        "transport hop benchmark: {} + {} warm-up messages every {:?}, {} points",
+        "transport hop benchmark: {} + {} warm-up messages every {:?}, {} points, wake {:?}",
         config.messages,
         config.warmup,
         config.period,
-        config.points
+        config.points,
+        config.wake
     );
-    let (zero_copy, zero_copy_lost) = run_zero_copy(config, spawn_peer, &tag)?;
-    let copy = run_socket(config, spawn_peer, &tag)?;
-    let ratio = |q: f64| {
-        let zc = zero_copy.value_at_quantile(q) as f64;
-        copy.value_at_quantile(q) as f64 / zc
-    };
+    let mut modes = Vec::with_capacity(config.wake.len());
+    for &wake in &config.wake {
+        tracing::info!("transport hop benchmark: wake mode {wake}");
+        let tag = format!("{tag}_{wake}");
+        let (zero_copy, zero_copy_lost) = run_zero_copy(config, wake, spawn_peer, &tag)?;
+        let copy = run_socket(config, wake, spawn_peer, &tag)?;
+        let ratio = |q: f64| {
+            let zc = zero_copy.value_at_quantile(q) as f64;
+            copy.value_at_quantile(q) as f64 / zc
+        };
+        modes.push(WakeReport {
+            wake,
+            zero_copy: LatencySummary::from_histogram(&zero_copy),
+            copy: LatencySummary::from_histogram(&copy),
+            zero_copy_lost,
+            p50_ratio: ratio(0.5),
+            p99_ratio: ratio(0.99),
+        });
+    }
     Ok(HopReport {
         payload_bytes: size_of::<LidarScan>(),
         points: config.points,
         period_us: config.period.as_secs_f64() * 1e6,
-        zero_copy: LatencySummary::from_histogram(&zero_copy),
-        copy: LatencySummary::from_histogram(&copy),
-        zero_copy_lost,
-        p50_ratio: ratio(0.5),
-        p99_ratio: ratio(0.99),
+        receiver_reads: RECEIVER_READS.to_string(),
+        modes,
     })
 }
 
@@ -423,6 +571,7 @@ pub fn run_hop_bench(
 #[derive(Debug, Clone, PartialEq)]
 struct PeerArgs {
     transport: Transport,
+    wake: WakeMode,
     messages: u64,
     warmup: u64,
     points: usize,
@@ -437,11 +586,12 @@ struct PeerArgs {
 }
 
 impl PeerArgs {
-    fn new(transport: Transport, config: &HopBenchConfig, out: PathBuf) -> Self {
+    fn new(transport: Transport, wake: WakeMode, config: &HopBenchConfig, out: PathBuf) -> Self {
         let total = (config.messages + config.warmup) as u32;
         let run_for = HANDSHAKE_TIMEOUT + config.period * total + EXIT_TIMEOUT;
         Self {
             transport,
+            wake,
             messages: config.messages as u64,
             warmup: config.warmup as u64,
             points: config.points,
@@ -460,6 +610,8 @@ impl PeerArgs {
     fn to_args(&self) -> Vec<String> {
         let mut args = vec![
             self.transport.arg().to_string(),
+            "--wake".into(),
+            self.wake.arg().to_string(),
             "--messages".into(),
             self.messages.to_string(),
             "--warmup".into(),
@@ -499,6 +651,7 @@ impl PeerArgs {
         if rest.len() % 2 != 0 {
             return Err(bad("options must come as --name value pairs".into()));
         }
+        let mut wake = WakeMode::Event;
         let mut messages = None;
         let mut warmup = None;
         let mut points = None;
@@ -515,6 +668,12 @@ impl PeerArgs {
                     .map_err(|e| bad(format!("{name} {value:?}: {e}")))
             };
             match name {
+                "--wake" => {
+                    wake = WakeMode::ALL
+                        .into_iter()
+                        .find(|w| w.arg() == value)
+                        .ok_or_else(|| bad(format!("--wake {value:?}: expected event | poll")))?
+                }
                 "--messages" => messages = Some(number()?),
                 "--warmup" => warmup = Some(number()?),
                 "--points" => points = Some(number()? as usize),
@@ -528,6 +687,7 @@ impl PeerArgs {
         }
         let parsed = Self {
             transport,
+            wake,
             messages: messages.ok_or_else(|| bad("--messages is missing".into()))?,
             warmup: warmup.unwrap_or(0),
             points: points.ok_or_else(|| bad("--points is missing".into()))?,
@@ -722,6 +882,7 @@ fn paced_send(
 
 fn run_zero_copy(
     config: &HopBenchConfig,
+    wake: WakeMode,
     spawn_peer: &dyn Fn(&[String]) -> io::Result<Child>,
     tag: &str,
 ) -> Result<(Histogram<u64>, u64), BenchError> {
@@ -737,7 +898,7 @@ fn run_zero_copy(
     };
     let out = results_path(tag, T);
     let _remove_results = RemoveOnDrop(out.clone());
-    let mut args = PeerArgs::new(T, config, out.clone());
+    let mut args = PeerArgs::new(T, wake, config, out.clone());
     args.domain = Some(bus_config.domain.clone());
     args.iceoryx2_config = bus_config.iceoryx2_config.clone();
 
@@ -837,6 +998,7 @@ fn run_zero_copy(
 
 fn run_socket(
     config: &HopBenchConfig,
+    wake: WakeMode,
     spawn_peer: &dyn Fn(&[String]) -> io::Result<Child>,
     tag: &str,
 ) -> Result<Histogram<u64>, BenchError> {
@@ -850,7 +1012,7 @@ fn run_socket(
     listener
         .set_nonblocking(true)
         .map_err(socket_error("configure", &path))?;
-    let mut args = PeerArgs::new(T, config, out.clone());
+    let mut args = PeerArgs::new(T, wake, config, out.clone());
     args.socket = Some(path.clone());
     let mut peer = Peer::spawn(spawn_peer, &args)?;
 
@@ -1024,8 +1186,9 @@ pub fn run_hop_peer(args: &[String]) -> Result<(), BenchError> {
         reason: format!("cannot write: {e}"),
     })?;
     tracing::debug!(
-        "{}: peer received {} messages, measured {}",
+        "{} ({} wake): peer received {} messages, measured {}",
         args.transport,
+        args.wake,
         outcome.received,
         outcome.latencies.len()
     );
@@ -1052,8 +1215,9 @@ impl<'a> Recorder<'a> {
         }
     }
 
-    /// `now` was taken as the message arrived; the payload is read after it.
-    fn on_message(&mut self, scan: &LidarScan, now: u64) -> Result<(), BenchError> {
+    /// Called as soon as the receive has handed over `scan`: reads the parts of it that
+    /// [`check_scan`] checks, then stamps receipt.
+    fn on_message(&mut self, scan: &LidarScan) -> Result<(), BenchError> {
         let seq = scan.trace.seq;
         let total = self.args.total();
         if seq >= total {
@@ -1061,6 +1225,10 @@ impl<'a> Recorder<'a> {
             self.done = true;
             return Ok(());
         }
+        // The reads happen before the stamp: `black_box` keeps the compiler from moving them
+        // after it, and the vDSO clock read waits for earlier loads (on x86, lfence / rdtscp).
+        let checked = std::hint::black_box(check_scan(scan, self.args.points));
+        let now = monotonic_ns();
         let payload = |reason: String| BenchError::Payload {
             transport: self.args.transport,
             seq,
@@ -1085,7 +1253,7 @@ impl<'a> Recorder<'a> {
                 seq - self.next_seq
             );
         }
-        check_scan(scan, self.args.points).map_err(payload)?;
+        checked.map_err(payload)?;
         let sent = scan.trace.stamps_ns[Stage::Source as usize];
         self.next_seq = seq + 1;
         self.received += 1;
@@ -1108,7 +1276,6 @@ impl<'a> Recorder<'a> {
 
 fn peer_zero_copy(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
     const T: Transport = Transport::ZeroCopy;
-    let deadline = Instant::now() + args.run_for;
     let config = BusConfig {
         domain: args.domain.clone().unwrap_or_default(),
         delivery: Delivery::Realtime,
@@ -1119,11 +1286,25 @@ fn peer_zero_copy(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
     let subscriber = bus
         .subscriber::<LidarScan>()
         .map_err(bus_error(T, "cannot create the subscriber"))?;
+    match args.wake {
+        WakeMode::Event => zero_copy_event(args, &bus, &subscriber),
+        WakeMode::Poll => zero_copy_poll(args, &bus, &subscriber),
+    }
+}
+
+/// Sleeps in a waiter until the publisher's event, then drains.
+fn zero_copy_event(
+    args: &PeerArgs,
+    bus: &Bus,
+    subscriber: &Subscriber<LidarScan>,
+) -> Result<PeerOutcome, BenchError> {
+    const T: Transport = Transport::ZeroCopy;
+    let deadline = Instant::now() + args.run_for;
     let waiter = bus
         .waiter()
         .map_err(bus_error(T, "cannot create the waiter"))?;
     let _attached = waiter
-        .attach(&subscriber)
+        .attach(subscriber)
         .map_err(bus_error(T, "cannot attach the subscriber"))?;
 
     let mut recorder = Recorder::new(args);
@@ -1155,9 +1336,8 @@ fn peer_zero_copy(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
         let mut failed = None;
         let drained = subscriber
             .drain(|scan| {
-                let now = monotonic_ns();
                 if failed.is_none() {
-                    failed = recorder.on_message(scan, now).err();
+                    failed = recorder.on_message(scan).err();
                 }
             })
             .map_err(bus_error(T, "cannot receive"))?;
@@ -1171,17 +1351,77 @@ fn peer_zero_copy(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
     Ok(recorder.finish())
 }
 
+/// Spins on the subscriber's non-blocking receive: no waiter, no sleep.
+fn zero_copy_poll(
+    args: &PeerArgs,
+    bus: &Bus,
+    subscriber: &Subscriber<LidarScan>,
+) -> Result<PeerOutcome, BenchError> {
+    const T: Transport = Transport::ZeroCopy;
+    let deadline = Instant::now() + args.run_for;
+    let mut recorder = Recorder::new(args);
+    let mut last_message = Instant::now();
+    let mut idle_spins: u32 = 0;
+    while !recorder.done {
+        let mut failed = None;
+        let received = subscriber
+            .receive_one(|scan| failed = recorder.on_message(scan).err())
+            .map_err(bus_error(T, "cannot receive"))?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if received {
+            // After the stamp, so outside the hop: the publisher's wake-up events, which
+            // nobody waits on here, are read so that they do not pile up.
+            subscriber.clear_wakeups();
+            last_message = Instant::now();
+            idle_spins = 0;
+            continue;
+        }
+        idle_spins = idle_spins.wrapping_add(1);
+        if idle_spins.is_multiple_of(POLL_CHECK_EVERY) {
+            let now = Instant::now();
+            if now >= deadline {
+                return Err(BenchError::Timeout {
+                    transport: T,
+                    what: format!("receiving {} messages", args.total()),
+                    timeout: args.run_for,
+                });
+            }
+            if recorder.received > 0 && now - last_message > IDLE_TIMEOUT {
+                tracing::warn!(
+                    "{T}: no message for {IDLE_TIMEOUT:?} after seq {}; the publisher is gone",
+                    recorder.next_seq.saturating_sub(1)
+                );
+                break;
+            }
+            if bus.termination_requested() {
+                return Err(BenchError::Interrupted { transport: T });
+            }
+        }
+        std::hint::spin_loop();
+    }
+    Ok(recorder.finish())
+}
+
 fn peer_socket(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
     const T: Transport = Transport::Socket;
     let path = args.socket.clone().unwrap_or_default();
     let mut stream = UnixStream::connect(&path).map_err(socket_error("connect to", &path))?;
-    stream
-        .set_read_timeout(Some(IDLE_TIMEOUT))
-        .map_err(socket_error("configure", &path))?;
+    match args.wake {
+        WakeMode::Event => stream.set_read_timeout(Some(IDLE_TIMEOUT)),
+        WakeMode::Poll => stream.set_nonblocking(true),
+    }
+    .map_err(socket_error("configure", &path))?;
     let mut buffer: Box<LidarScan> = bytemuck::zeroed_box();
     let mut recorder = Recorder::new(args);
     while !recorder.done {
-        match frame::read_frame(&mut stream, bytemuck::bytes_of_mut(&mut *buffer)) {
+        let bytes = bytemuck::bytes_of_mut(&mut *buffer);
+        let read = match args.wake {
+            WakeMode::Event => frame::read_frame(&mut stream, bytes),
+            WakeMode::Poll => read_frame_polling(&mut stream, bytes, IDLE_TIMEOUT),
+        };
+        match read {
             Ok(_) => {}
             Err(e)
                 if matches!(
@@ -1202,10 +1442,53 @@ fn peer_socket(args: &PeerArgs) -> Result<PeerOutcome, BenchError> {
                 )))
             }
         }
-        let now = monotonic_ns();
-        recorder.on_message(&buffer, now)?;
+        recorder.on_message(&buffer)?;
     }
     Ok(recorder.finish())
+}
+
+/// [`frame::read_frame`] on a non-blocking stream: spins on `read` until the whole frame is
+/// in `buffer`. `TimedOut` when no byte has come for `idle`.
+fn read_frame_polling(
+    stream: &mut UnixStream,
+    buffer: &mut [u8],
+    idle: Duration,
+) -> io::Result<usize> {
+    let mut h = [0u8; frame::HEADER_LEN];
+    read_exact_polling(stream, &mut h, idle)?;
+    let len = frame::parse_header(&h, buffer.len())
+        .map_err(|e| io::Error::new(io::ErrorKind::InvalidData, e))?;
+    read_exact_polling(stream, &mut buffer[..len], idle)?;
+    Ok(len)
+}
+
+fn read_exact_polling(
+    stream: &mut UnixStream,
+    mut buf: &mut [u8],
+    idle: Duration,
+) -> io::Result<()> {
+    let mut last_progress = Instant::now();
+    let mut idle_spins: u32 = 0;
+    while !buf.is_empty() {
+        match stream.read(buf) {
+            Ok(0) => return Err(io::ErrorKind::UnexpectedEof.into()),
+            Ok(n) => {
+                buf = &mut buf[n..];
+                idle_spins = 0;
+                last_progress = Instant::now();
+            }
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                idle_spins = idle_spins.wrapping_add(1);
+                if idle_spins.is_multiple_of(POLL_CHECK_EVERY) && last_progress.elapsed() > idle {
+                    return Err(io::ErrorKind::TimedOut.into());
+                }
+                std::hint::spin_loop();
+            }
+            Err(e) if e.kind() == io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -1215,13 +1498,80 @@ mod tests {
     #[test]
     fn peer_args_round_trip() {
         let config = HopBenchConfig::default();
-        let mut args = PeerArgs::new(Transport::ZeroCopy, &config, "/tmp/x.lat".into());
+        let mut args = PeerArgs::new(
+            Transport::ZeroCopy,
+            WakeMode::Event,
+            &config,
+            "/tmp/x.lat".into(),
+        );
         args.domain = Some("bench1_0".into());
         args.iceoryx2_config = Some("/etc/iceoryx2.toml".into());
         assert_eq!(PeerArgs::parse(&args.to_args()).expect("parse"), args);
-        let mut args = PeerArgs::new(Transport::Socket, &config, "/tmp/y.lat".into());
+        let mut args = PeerArgs::new(
+            Transport::Socket,
+            WakeMode::Poll,
+            &config,
+            "/tmp/y.lat".into(),
+        );
         args.socket = Some("/tmp/s.sock".into());
         assert_eq!(PeerArgs::parse(&args.to_args()).expect("parse"), args);
+    }
+
+    #[test]
+    fn wake_selections_parse_and_unknown_ones_are_named() {
+        assert_eq!(
+            WakeMode::parse_selection("both").expect("both"),
+            vec![WakeMode::Event, WakeMode::Poll]
+        );
+        assert_eq!(
+            WakeMode::parse_selection("poll").expect("poll"),
+            vec![WakeMode::Poll]
+        );
+        let err = WakeMode::parse_selection("yell").expect_err("refused");
+        assert!(err.to_string().contains("yell"), "{err}");
+    }
+
+    #[test]
+    fn a_polling_socket_read_gets_a_frame_sent_in_pieces() {
+        let (a, mut b) = UnixStream::pair().expect("pair");
+        let still_open = a.try_clone().expect("clone");
+        b.set_nonblocking(true).expect("nonblocking");
+        let mut scan: Box<LidarScan> = bytemuck::zeroed_box();
+        fill_scan(&mut scan, 7, SCAN_MAX_POINTS);
+        scan.trace.stamp(Stage::Source, 1);
+        let sent = bytemuck::bytes_of(&*scan).to_vec();
+        let sender = std::thread::spawn(move || {
+            let deadline = Instant::now() + Duration::from_secs(10);
+            frame::send_frame(a.as_raw_fd(), &sent, deadline).map_err(|f| f.error.kind())
+        });
+        let mut got: Box<LidarScan> = bytemuck::zeroed_box();
+        let len = read_frame_polling(
+            &mut b,
+            bytemuck::bytes_of_mut(&mut *got),
+            Duration::from_secs(10),
+        )
+        .expect("read");
+        assert_eq!(sender.join().expect("sender"), Ok(()));
+        assert_eq!(len, size_of::<LidarScan>());
+        assert!(*got == *scan);
+        check_scan(&got, SCAN_MAX_POINTS).expect("valid");
+        // Nothing more is coming: a short idle limit ends the spin.
+        let err = read_frame_polling(
+            &mut b,
+            bytemuck::bytes_of_mut(&mut *got),
+            Duration::from_millis(20),
+        )
+        .expect_err("nothing sent");
+        assert_eq!(err.kind(), io::ErrorKind::TimedOut);
+        // The sender gone: the end of the stream, not a spin forever.
+        drop(still_open);
+        let err = read_frame_polling(
+            &mut b,
+            bytemuck::bytes_of_mut(&mut *got),
+            Duration::from_secs(10),
+        )
+        .expect_err("closed");
+        assert_eq!(err.kind(), io::ErrorKind::UnexpectedEof);
     }
 
     #[test]
@@ -1257,6 +1607,14 @@ mod tests {
         check_scan(&scan, SCAN_MAX_POINTS).expect("valid");
         scan.trace.seq = 43;
         assert!(check_scan(&scan, SCAN_MAX_POINTS).is_err());
+        scan.trace.seq = 42;
+        scan.points[0].y = 41.0;
+        assert!(
+            check_scan(&scan, SCAN_MAX_POINTS).is_err(),
+            "stale first point"
+        );
+        scan.points[0].y = 42.0;
+        check_scan(&scan, SCAN_MAX_POINTS).expect("valid again");
         assert!(check_scan(&scan, 100).is_err());
     }
 
@@ -1272,22 +1630,44 @@ mod tests {
         assert_eq!(s.p50_us, 20.0);
         assert_eq!(s.max_us, 40.0);
         assert_eq!(s.mean_us, 25.0);
-        let report = HopReport {
-            payload_bytes: size_of::<LidarScan>(),
-            points: SCAN_MAX_POINTS,
-            period_us: 2000.0,
+        let mode = |wake| WakeReport {
+            wake,
             zero_copy: s.clone(),
-            copy: s,
+            copy: s.clone(),
             zero_copy_lost: 0,
             p50_ratio: 1.0,
             p99_ratio: 1.0,
         };
+        let report = HopReport {
+            payload_bytes: size_of::<LidarScan>(),
+            points: SCAN_MAX_POINTS,
+            period_us: 2000.0,
+            receiver_reads: RECEIVER_READS.to_string(),
+            modes: vec![mode(WakeMode::Event), mode(WakeMode::Poll)],
+        };
         let md = report.to_markdown();
         assert!(
-            md.contains("| transport | n | p50 | p90 | p99 | p99.9 | max |"),
+            md.contains("| transport | wake | n | p50 | p90 | p99 | p99.9 | max |"),
             "{md}"
         );
-        assert!(md.contains("| copy (Unix socket) | 4 | 20.0 |"), "{md}");
-        assert!(md.contains("p50 x1.0, p99 x1.0"), "{md}");
+        assert!(
+            md.contains("| copy (Unix socket) | event | 4 | 20.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| zero-copy (aeos-bus, iceoryx2) | poll | 4 | 20.0 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("copy / zero-copy, event: p50 x1.0, p99 x1.0"),
+            "{md}"
+        );
+        assert!(
+            md.contains("copy / zero-copy, poll: p50 x1.0, p99 x1.0"),
+            "{md}"
+        );
+        assert!(md.contains("keeps one core busy"), "{md}");
+        assert!(md.contains("first and the last used point"), "{md}");
+        assert!(report.mode(WakeMode::Poll).is_some());
     }
 }

@@ -4,7 +4,7 @@
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-use aeos_bench::transport::{run_hop_bench, BenchError, HopBenchConfig};
+use aeos_bench::transport::{run_hop_bench, BenchError, HopBenchConfig, WakeMode};
 use aeos_types::{LidarScan, SCAN_MAX_POINTS};
 
 fn spawn_peer(args: &[String]) -> std::io::Result<std::process::Child> {
@@ -20,16 +20,19 @@ fn tiny() -> HopBenchConfig {
         warmup: 5,
         period: Duration::from_millis(1),
         points: SCAN_MAX_POINTS,
+        wake: vec![WakeMode::Event],
     }
 }
 
 #[test]
 fn both_transports_deliver_every_measured_scan_to_another_process() {
     let config = tiny();
-    let report = run_hop_bench(&config, &spawn_peer).expect("benchmark");
-    eprintln!("{}", report.to_markdown());
-    assert_eq!(report.payload_bytes, size_of::<LidarScan>());
-    assert_eq!(report.points, SCAN_MAX_POINTS);
+    let full = run_hop_bench(&config, &spawn_peer).expect("benchmark");
+    eprintln!("{}", full.to_markdown());
+    assert_eq!(full.payload_bytes, size_of::<LidarScan>());
+    assert_eq!(full.points, SCAN_MAX_POINTS);
+    assert_eq!(full.modes.len(), 1);
+    let report = full.mode(WakeMode::Event).expect("event mode");
     // Every measured message was received, or (zero-copy only, real-time delivery) counted
     // as dropped by the publisher because the peer fell behind: that depends on the load of
     // the machine, like timing, so it is reported, not failed on. The benchmark itself
@@ -56,9 +59,71 @@ fn both_transports_deliver_every_measured_scan_to_another_process() {
         assert!(summary.p50_us <= summary.p99_us && summary.p99_us <= summary.max_us);
     }
     assert!(report.p50_ratio > 0.0 && report.p99_ratio > 0.0);
+    let md = full.to_markdown();
+    assert!(
+        md.contains("| zero-copy (aeos-bus, iceoryx2) | event |"),
+        "{md}"
+    );
+    assert!(md.contains("| copy (Unix socket) | event | 20 |"), "{md}");
+    assert_no_leftovers();
+}
+
+#[test]
+fn a_polling_receiver_gets_every_scan_in_order_on_both_transports() {
+    // A handful of messages, far enough apart that a spinning peer never falls 4 periods
+    // (the subscriber buffer) behind. The peer itself fails the run on a sequence number that
+    // goes backwards (and, on the socket, on any gap), on a scan whose first or last point is
+    // not the one written, and the publisher's drop count and the peer's receipts must add
+    // up; here every message must also have been received.
+    let config = HopBenchConfig {
+        messages: 10,
+        warmup: 2,
+        period: Duration::from_millis(10),
+        wake: vec![WakeMode::Poll],
+        ..tiny()
+    };
+    let report = run_hop_bench(&config, &spawn_peer).expect("benchmark");
+    eprintln!("{}", report.to_markdown());
+    assert_eq!(report.modes.len(), 1);
+    assert!(report.mode(WakeMode::Event).is_none());
+    let poll = report.mode(WakeMode::Poll).expect("poll mode");
+    assert_eq!(poll.copy.n, 10, "{:?}", poll.copy);
+    assert_eq!(poll.zero_copy.n, 10, "{:?}", poll.zero_copy);
+    assert_eq!(poll.zero_copy_lost, 0);
     let md = report.to_markdown();
-    assert!(md.contains("| zero-copy (aeos-bus, iceoryx2) |"), "{md}");
-    assert!(md.contains("| copy (Unix socket) | 20 |"), "{md}");
+    assert!(
+        md.contains("| zero-copy (aeos-bus, iceoryx2) | poll | 10 |"),
+        "{md}"
+    );
+    assert!(md.contains("| copy (Unix socket) | poll | 10 |"), "{md}");
+    assert!(md.contains("keeps one core busy"), "{md}");
+    assert!(!md.contains("| event |"), "{md}");
+    assert_no_leftovers();
+}
+
+#[test]
+fn both_wake_modes_run_in_one_report() {
+    let config = HopBenchConfig {
+        messages: 5,
+        warmup: 1,
+        period: Duration::from_millis(10),
+        wake: WakeMode::ALL.to_vec(),
+        ..tiny()
+    };
+    let report = run_hop_bench(&config, &spawn_peer).expect("benchmark");
+    let wakes: Vec<_> = report.modes.iter().map(|m| m.wake).collect();
+    assert_eq!(wakes, [WakeMode::Event, WakeMode::Poll]);
+    for m in &report.modes {
+        assert_eq!(m.copy.n, 5, "{}: {:?}", m.wake, m.copy);
+        assert_eq!(m.zero_copy.n + m.zero_copy_lost, 5, "{}", m.wake);
+    }
+    let md = report.to_markdown();
+    assert!(md.contains("copy / zero-copy, event:"), "{md}");
+    assert!(md.contains("copy / zero-copy, poll:"), "{md}");
+    assert_no_leftovers();
+}
+
+fn assert_no_leftovers() {
     // Nothing left behind: the socket file and the results files are removed.
     let tmp = std::env::temp_dir();
     let leftovers: Vec<_> = std::fs::read_dir(&tmp)

@@ -1,13 +1,14 @@
 use std::process::{Command, ExitCode, Stdio};
 use std::time::Duration;
 
-use aeos_bench::transport::{run_hop_bench, run_hop_peer, HopBenchConfig};
+use aeos_bench::transport::{run_hop_bench, run_hop_peer, HopBenchConfig, WakeMode};
 use clap::Subcommand;
 
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// One publish -> receive hop of a full 24k-point LidarScan between two processes:
-    /// iceoryx2 zero-copy with event wake-up vs a copying Unix socket, side by side.
+    /// iceoryx2 zero-copy vs a copying Unix socket, side by side, with the receiver woken by
+    /// an event and/or polling (which keeps one core busy).
     Transport {
         /// Messages measured per transport.
         #[arg(long, default_value_t = 2000)]
@@ -18,6 +19,10 @@ pub enum BenchCommand {
         /// Milliseconds between sends.
         #[arg(long, default_value_t = 2.0)]
         period_ms: f64,
+        /// How the receiver learns of a message: sleeps until woken (event), spins on a
+        /// non-blocking receive (poll), or both, one after the other.
+        #[arg(long, default_value = "both", value_parser = ["event", "poll", "both"])]
+        wake: String,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<std::path::PathBuf>,
@@ -100,6 +105,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             messages,
             warmup,
             period_ms,
+            wake,
             json,
         } => {
             if !(period_ms > 0.0 && period_ms.is_finite()) {
@@ -109,6 +115,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
                 messages,
                 warmup,
                 period: Duration::from_secs_f64(period_ms / 1e3),
+                wake: WakeMode::parse_selection(&wake)?,
                 ..HopBenchConfig::default()
             };
             let exe = std::env::current_exe()?;
