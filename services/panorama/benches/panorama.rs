@@ -6,6 +6,10 @@
 //! (binning, depth, and the pixels' points for the normals), "projection lo" (binning and
 //! depth), "normals".
 //!
+//! The local map's settings are pinned here (a 1 s window of whole scans, 120 000 points),
+//! not taken from `PanoramaConfig::default()`, so that results stay comparable when the
+//! defaults change.
+//!
 //! Run: `cargo bench -p aeos-panorama --bench panorama`
 
 use std::time::Instant;
@@ -103,7 +107,13 @@ fn percentiles(name: &str, samples: &mut [f64]) {
 }
 
 fn main() {
-    let config = PanoramaConfig::default();
+    let config = PanoramaConfig {
+        time_window_s: 1.0,
+        max_points: SCANS_IN_MAP * POINTS_PER_SCAN,
+        max_scans: 64,
+        point_stride: 1,
+        ..PanoramaConfig::default()
+    };
     let mut builder = PanoramaBuilder::new(config.clone()).expect("default config is valid");
     let mut rng = Rng(0x1234_5678_9abc_def1);
     let mut scan = bytemuck::zeroed_box::<RegisteredScan>();

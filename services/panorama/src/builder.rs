@@ -2,9 +2,13 @@
 
 use aeos_types::{Panorama, RegisteredScan};
 
+use crate::binning::{bin_points, write_depth_from_keys, write_nearest_points, EMPTY_KEY};
+use crate::simd::Isa;
+#[cfg(doc)]
+use crate::SphericalPoints;
 use crate::{
-    estimate_normals, project, write_depth, BodyFromWorld, Grid, LocalMap, Nearest, PanoramaConfig,
-    PanoramaError, PixelPoints, PushOutcome, SphericalPoints, WorldFromBody,
+    estimate_normals, BodyFromWorld, Grid, LocalMap, PanoramaConfig, PanoramaError, PixelPoints,
+    PushOutcome, WorldFromBody,
 };
 
 /// What one build used and produced.
@@ -21,13 +25,20 @@ pub struct BuildStats {
 
 /// Owns the local map and every scratch buffer; [`build`](Self::build) writes a whole
 /// [`Panorama`] in place and allocates nothing.
+///
+/// A build makes one pass over the local map that bins every point into both grids at once,
+/// keeping per pixel a 64-bit key of its nearest point (see `binning`); the high-resolution
+/// pixels' points are then recomputed from the winning points' indices. The result equals,
+/// bit for bit, [`SphericalPoints`] followed by [`project`](crate::project),
+/// [`write_depth`](crate::write_depth), [`PixelPoints::fill_from_nearest`] and
+/// [`estimate_normals`].
 #[derive(Debug)]
 pub struct PanoramaBuilder {
     config: PanoramaConfig,
     local_map: LocalMap,
-    spherical: SphericalPoints,
-    nearest_hi: Vec<Nearest>,
-    nearest_lo: Vec<Nearest>,
+    isa: Isa,
+    keys_hi: Vec<u64>,
+    keys_lo: Vec<u64>,
     pixel_points_hi: PixelPoints,
 }
 
@@ -35,9 +46,9 @@ impl PanoramaBuilder {
     pub fn new(config: PanoramaConfig) -> Result<Self, PanoramaError> {
         let local_map = LocalMap::new(&config)?;
         Ok(Self {
-            spherical: SphericalPoints::with_capacity(config.max_points),
-            nearest_hi: vec![Nearest::EMPTY; Grid::HI.pixel_count()],
-            nearest_lo: vec![Nearest::EMPTY; Grid::LO.pixel_count()],
+            isa: Isa::detect(),
+            keys_hi: vec![EMPTY_KEY; Grid::HI.pixel_count()],
+            keys_lo: vec![EMPTY_KEY; Grid::LO.pixel_count()],
             pixel_points_hi: PixelPoints::new(Grid::HI),
             local_map,
             config,
@@ -70,24 +81,41 @@ impl PanoramaBuilder {
 
         let body_from_world = BodyFromWorld::inverse_of(position, orientation);
         let min_range_m = self.config.min_range_m;
-        self.spherical.clear();
+        let min_range_sq = min_range_m * min_range_m;
         let (older, newer) = self.local_map.points_in_world();
-        self.spherical
-            .extend_from_world(older, &body_from_world, min_range_m);
-        self.spherical
-            .extend_from_world(newer, &body_from_world, min_range_m);
+        // `max_points` is at most MAX_POINTS_MAX, so every index fits the key's low half.
+        let first_newer = u32::try_from(older.len()).expect("local map within MAX_POINTS_MAX");
+        self.keys_hi.fill(EMPTY_KEY);
+        self.keys_lo.fill(EMPTY_KEY);
+        let mut points_used = 0;
+        for (points, first_index) in [(older, 0), (newer, first_newer)] {
+            points_used += bin_points(
+                self.isa,
+                points,
+                first_index,
+                &body_from_world,
+                min_range_sq,
+                &mut self.keys_hi,
+                &mut self.keys_lo,
+            );
+        }
 
-        let points_used = project(&self.spherical, Grid::HI, &mut self.nearest_hi)?;
-        let pixels_filled_hi = write_depth(Grid::HI, &self.nearest_hi, &mut out.depth_hi)?;
-        self.pixel_points_hi.fill_from_nearest(&self.nearest_hi)?;
+        // The nearest point of each high-resolution pixel, in the body frame: the same
+        // transform of the same world point as in the pass, so the same bits.
+        let pixels_filled_hi = write_nearest_points(
+            self.isa,
+            &self.keys_hi,
+            [older, newer],
+            &body_from_world,
+            &mut self.pixel_points_hi,
+            &mut out.depth_hi,
+        );
         let normals_filled = estimate_normals(
             &self.pixel_points_hi,
             self.config.normal_max_relative_jump,
             &mut out.normal_hi,
         )?;
-
-        project(&self.spherical, Grid::LO, &mut self.nearest_lo)?;
-        let pixels_filled_lo = write_depth(Grid::LO, &self.nearest_lo, &mut out.depth_lo)?;
+        let pixels_filled_lo = write_depth_from_keys(&self.keys_lo, &mut out.depth_lo);
 
         out.time_ns = time_ns;
         out.body_position = position.to_array();
@@ -131,6 +159,95 @@ mod tests {
             Err(PanoramaError::DegenerateQuaternion { .. })
         ));
         assert_eq!(out.time_ns, 7);
+    }
+
+    /// The fused build equals the documented stages (`SphericalPoints`, `project`,
+    /// `write_depth`, `PixelPoints::fill_from_nearest`, `estimate_normals`) bit for bit,
+    /// over a local map whose ring has wrapped, with points at and near the body.
+    #[test]
+    fn build_equals_the_stages_bit_for_bit() {
+        use crate::{project, write_depth, Nearest, SphericalPoints};
+        let config = PanoramaConfig {
+            max_points: 50_000,
+            time_window_s: 100.0,
+            point_stride: 1,
+            ..Default::default()
+        };
+        let mut builder = PanoramaBuilder::new(config.clone()).expect("valid config");
+        let mut scan = bytemuck::zeroed_box::<RegisteredScan>();
+        let mut state = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let position = glam::DVec3::new(1.0, 2.0, 0.5);
+        let orientation = glam::DQuat::from_rotation_z(0.3) * glam::DQuat::from_rotation_x(0.1);
+        let mut out = bytemuck::zeroed_box::<Panorama>();
+        for k in 0..7u64 {
+            scan.time_ns = k * 100_000_000;
+            scan.len = 9_000;
+            for p in &mut scan.points[..9_000] {
+                // A room-like box of 4 m about the body, some points repeated or close.
+                let c = [next(), next(), next()].map(|c| 8.0 * c - 4.0);
+                let scale = if next() < 0.03 { 0.01 } else { 1.0 };
+                *p = WorldPoint {
+                    x: position.x as f32 + c[0] * scale,
+                    y: position.y as f32 + c[1] * scale,
+                    z: position.z as f32 + (c[2] * scale).clamp(-1.5, 2.5),
+                    intensity: 0.0,
+                };
+            }
+            builder.push_scan(&scan);
+        }
+        let (older, newer) = builder.local_map().points_in_world();
+        assert!(!newer.is_empty(), "the ring should have wrapped");
+        let (older, newer) = (older.to_vec(), newer.to_vec());
+        let pose = WorldFromBody::new(position, orientation);
+        let stats = builder
+            .build(&pose, scan.time_ns, &mut out)
+            .expect("valid pose");
+
+        let body_from_world = BodyFromWorld::inverse_of(position, orientation.normalize());
+        let mut spherical = SphericalPoints::with_capacity(older.len() + newer.len());
+        spherical.extend_from_world(&older, &body_from_world, config.min_range_m);
+        spherical.extend_from_world(&newer, &body_from_world, config.min_range_m);
+        let mut nearest_hi = vec![Nearest::EMPTY; Grid::HI.pixel_count()];
+        let mut nearest_lo = vec![Nearest::EMPTY; Grid::LO.pixel_count()];
+        let used = project(&spherical, Grid::HI, &mut nearest_hi).expect("sized");
+        project(&spherical, Grid::LO, &mut nearest_lo).expect("sized");
+        let mut depth_hi = vec![0.0; Grid::HI.pixel_count()];
+        let mut depth_lo = vec![0.0; Grid::LO.pixel_count()];
+        let filled_hi = write_depth(Grid::HI, &nearest_hi, &mut depth_hi).expect("sized");
+        let filled_lo = write_depth(Grid::LO, &nearest_lo, &mut depth_lo).expect("sized");
+        let mut pixels = PixelPoints::new(Grid::HI);
+        pixels.fill_from_nearest(&nearest_hi).expect("sized");
+        let mut normals = vec![[0.0; 3]; Grid::HI.pixel_count()];
+        let normals_filled =
+            estimate_normals(&pixels, config.normal_max_relative_jump, &mut normals)
+                .expect("sized");
+
+        assert!(
+            used < older.len() + newer.len(),
+            "some points should be skipped"
+        );
+        assert_eq!(
+            (
+                stats.points_used,
+                stats.pixels_filled_hi,
+                stats.pixels_filled_lo
+            ),
+            (used, filled_hi, filled_lo)
+        );
+        assert_eq!(stats.normals_filled, normals_filled);
+        let bits = |v: &[f32]| v.iter().map(|d| d.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&out.depth_hi), bits(&depth_hi));
+        assert_eq!(bits(&out.depth_lo), bits(&depth_lo));
+        assert_eq!(
+            bits(out.normal_hi.as_flattened()),
+            bits(normals.as_flattened())
+        );
     }
 
     #[test]
@@ -192,7 +309,7 @@ mod tests {
         };
         let mut out = bytemuck::zeroed_box::<Panorama>();
         let stats = builder
-            .build(&pose, 2_000_000_000, &mut out)
+            .build(&pose, 20_000_000_000, &mut out)
             .expect("valid pose");
         assert_eq!((stats.points_in_map, stats.pixels_filled_hi), (0, 0));
     }

@@ -16,6 +16,7 @@
 //! row-major, 0 where nothing was seen.
 
 mod angles;
+mod binning;
 mod builder;
 mod config;
 mod error;
@@ -24,6 +25,7 @@ mod normals;
 mod pixel_points;
 mod pose;
 mod projection;
+mod simd;
 mod spherical;
 
 pub use angles::{fast_atan2, FAST_ATAN2_MAX_ERROR};

@@ -44,6 +44,7 @@ impl PixelPoints {
         self.grid
     }
 
+    #[inline(always)]
     fn offset(&self, u: usize, v: usize) -> usize {
         (v + 1) * self.stride + u + 1
     }
@@ -72,10 +73,7 @@ impl PixelPoints {
                 let i = row + u;
                 (self.x[i], self.y[i], self.z[i], self.range[i]) = (x, y, z, range);
             }
-            for values in [&mut self.x, &mut self.y, &mut self.z, &mut self.range] {
-                values[row - 1] = values[row + width - 1];
-                values[row + width] = values[row];
-            }
+            self.wrap_row(v);
         }
         filled
     }
@@ -94,8 +92,33 @@ impl PixelPoints {
         Ok(self.fill(|pixel| nearest[pixel].point()))
     }
 
+    /// Row v's (in `0..height`) x, y, z and range, `width` values each, to be written;
+    /// then [`wrap_row`](Self::wrap_row) sets its border.
+    #[inline(always)]
+    pub(crate) fn row_mut(&mut self, v: usize) -> [&mut [f32]; 4] {
+        let start = self.offset(0, v);
+        let end = start + self.grid.width;
+        [
+            &mut self.x[start..end],
+            &mut self.y[start..end],
+            &mut self.z[start..end],
+            &mut self.range[start..end],
+        ]
+    }
+
+    /// Copies row v's last column before its first and its first after its last.
+    #[inline(always)]
+    pub(crate) fn wrap_row(&mut self, v: usize) {
+        let (row, width) = (self.offset(0, v), self.grid.width);
+        for values in [&mut self.x, &mut self.y, &mut self.z, &mut self.range] {
+            values[row - 1] = values[row + width - 1];
+            values[row + width] = values[row];
+        }
+    }
+
     /// Row v (which may be -1 or `height`, the empty border rows), shifted by `du` columns
     /// (-1, 0 or 1); `width` values.
+    #[inline(always)]
     pub(crate) fn row(&self, v: isize, du: isize) -> PixelRow<'_> {
         let start = ((v + 1) * self.stride as isize + 1 + du) as usize;
         let end = start + self.grid.width;

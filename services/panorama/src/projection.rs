@@ -3,6 +3,7 @@
 
 use aeos_types::{PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH};
 
+use crate::simd::{multiversion, Isa};
 use crate::{PanoramaError, SphericalPoints};
 
 /// Points processed per batch: pixels are computed for a batch in a loop without branches
@@ -52,6 +53,23 @@ impl Grid {
             elevation.cos() * azimuth.sin(),
             elevation.sin(),
         ]
+    }
+
+    /// The row-major pixel of azimuth and polar-angle fractions in [0, 1] (see
+    /// [`project`]); branch-free.
+    #[inline(always)]
+    pub(crate) fn pixel_of(&self, azimuth: f32, polar: f32) -> u32 {
+        let (width, last_row) = (self.width as i32, self.height as i32 - 1);
+        let (width_f, height_f) = (self.width as f32, self.height as f32);
+        let column = truncate(azimuth * width_f);
+        let column = if column >= width {
+            column - width
+        } else {
+            column
+        };
+        let row = truncate(polar * height_f);
+        let row = if row > last_row { last_row } else { row };
+        (row * width + column) as u32
     }
 
     fn check(&self, buffer: &'static str, len: usize) -> Result<(), PanoramaError> {
@@ -122,6 +140,19 @@ impl Nearest {
     }
 }
 
+/// `value as i32` for `value` in `[0, 2e9]` (NaN and values below 0 give 0, larger values
+/// 2e9). Unlike a plain `as i32`, which saturates at the limits of `i32` and which LLVM
+/// compiles lane by lane, this converts a whole vector with one instruction.
+#[inline(always)]
+fn truncate(value: f32) -> i32 {
+    // Not `clamp`, which keeps NaN: `f32::max` returns the other operand for NaN.
+    #[allow(clippy::manual_clamp)]
+    let clamped = value.max(0.0).min(2.0e9);
+    // SAFETY: `clamped` is finite and in [0, 2e9], below `i32::MAX`, so its truncation is
+    // representable.
+    unsafe { clamped.to_int_unchecked::<i32>() }
+}
+
 /// Projects `points` onto `grid`, overwriting `nearest` with the shortest-range point of
 /// each bin ([`Nearest::EMPTY`] where none falls; of equal ranges the first). Skipped
 /// points (infinite range) are left out. Returns the number of points binned.
@@ -134,6 +165,7 @@ pub fn project(
     nearest: &mut [Nearest],
 ) -> Result<usize, PanoramaError> {
     grid.check("nearest", nearest.len())?;
+    let isa = Isa::detect();
     nearest.fill(Nearest::EMPTY);
     let [azimuth, polar, range_sq] = [points.azimuth(), points.polar(), points.range_sq()];
     let [x, y, z] = points.points_in_body();
@@ -144,7 +176,7 @@ pub fn project(
     while start < count {
         let end = (start + BATCH).min(count);
         let pixels = &mut pixels[..end - start];
-        bin_batch(grid, &azimuth[start..end], &polar[start..end], pixels);
+        bin_batch_for(isa, grid, &azimuth[start..end], &polar[start..end], pixels);
         let candidates = range_sq[start..end]
             .iter()
             .zip(&x[start..end])
@@ -160,22 +192,17 @@ pub fn project(
     Ok(binned)
 }
 
-/// The pixel of each point of a batch; branch-free, with the constants in locals, so that
-/// it vectorises.
+/// The pixel of each point of a batch; branch-free, so that it vectorises.
 #[inline(always)]
 fn bin_batch(grid: Grid, azimuth: &[f32], polar: &[f32], pixels: &mut [u32]) {
-    let (width, last_row) = (grid.width as i32, grid.height as i32 - 1);
-    let (width_f, height_f) = (grid.width as f32, grid.height as f32);
     for ((&azimuth, &polar), pixel) in azimuth.iter().zip(polar).zip(pixels.iter_mut()) {
-        let column = (azimuth * width_f) as i32;
-        let column = if column >= width {
-            column - width
-        } else {
-            column
-        };
-        let row = (polar * height_f) as i32;
-        let row = if row > last_row { last_row } else { row };
-        *pixel = (row * width + column) as u32;
+        *pixel = grid.pixel_of(azimuth, polar);
+    }
+}
+
+multiversion! {
+    fn bin_batch_for(grid: Grid, azimuth: &[f32], polar: &[f32], pixels: &mut [u32]) {
+        bin_batch(grid, azimuth, polar, pixels);
     }
 }
 

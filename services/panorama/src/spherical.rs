@@ -3,6 +3,7 @@
 use std::f32::consts::{FRAC_1_PI, PI, TAU};
 
 use crate::angles::fast_atan2;
+use crate::simd::{multiversion, Isa};
 use crate::BodyFromWorld;
 
 /// Per point, in the body frame: the point, the azimuth `(pi + atan2(y, x)) / (2 pi)` and
@@ -88,47 +89,115 @@ impl SphericalPoints {
         body_from_world: &BodyFromWorld,
         min_range_m: f32,
     ) {
-        self.extend_with(points_in_world, min_range_m, |p| body_from_world.apply(p));
+        let isa = Isa::detect();
+        let min_range_sq = min_range_m * min_range_m;
+        let [x, y, z, azimuth, polar, range_sq] = self.grow_by(points_in_world.len());
+        world_to_spherical(
+            isa,
+            points_in_world,
+            body_from_world,
+            min_range_sq,
+            [x, y, z],
+            [azimuth, polar, range_sq],
+        );
     }
 
     /// Appends points already in the body frame.
     pub fn extend_from_body(&mut self, points_in_body: &[[f32; 3]], min_range_m: f32) {
-        self.extend_with(points_in_body, min_range_m, |p| p);
+        let isa = Isa::detect();
+        let min_range_sq = min_range_m * min_range_m;
+        let [x, y, z, azimuth, polar, range_sq] = self.grow_by(points_in_body.len());
+        body_to_spherical(
+            isa,
+            points_in_body,
+            min_range_sq,
+            [x, y, z],
+            [azimuth, polar, range_sq],
+        );
     }
 
-    #[inline(always)]
-    fn extend_with(
-        &mut self,
-        points: &[[f32; 3]],
-        min_range_m: f32,
-        to_body: impl Fn([f32; 3]) -> [f32; 3],
-    ) {
+    /// Lengthens every array by `count` and returns the new parts.
+    fn grow_by(&mut self, count: usize) -> [&mut [f32]; 6] {
         let start = self.len();
-        let end = start + points.len();
         for values in self.arrays_mut() {
-            values.resize(end, 0.0);
+            values.resize(start + count, 0.0);
         }
-        let min_range_sq = min_range_m * min_range_m;
-        let outputs = self.x[start..]
-            .iter_mut()
-            .zip(&mut self.y[start..])
-            .zip(&mut self.z[start..])
-            .zip(&mut self.azimuth[start..])
-            .zip(&mut self.polar[start..])
-            .zip(&mut self.range_sq[start..]);
-        // Branch-free so that it vectorises.
-        for (&point, (((((x_out, y_out), z_out), azimuth), polar), range_sq)) in
-            points.iter().zip(outputs)
-        {
-            let [x, y, z] = to_body(point);
-            (*x_out, *y_out, *z_out) = (x, y, z);
-            let horizontal_sq = x * x + y * y;
-            let r_sq = horizontal_sq + z * z;
-            *azimuth = (fast_atan2(y, x) + PI) * (1.0 / TAU);
-            *polar = fast_atan2(horizontal_sq.sqrt(), z) * FRAC_1_PI;
-            let kept = (r_sq >= min_range_sq) & (r_sq > 0.0);
-            *range_sq = if kept { r_sq } else { f32::INFINITY };
-        }
+        self.arrays_mut().map(|values| &mut values[start..])
+    }
+}
+
+/// One point's spherical coordinates about the body: the azimuth and polar-angle fractions
+/// and the squared range, infinite for a point not to be projected (closer than the
+/// minimum range, at the body, or so far that the square overflows).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Spherical {
+    pub azimuth: f32,
+    pub polar: f32,
+    pub range_sq: f32,
+}
+
+/// The one definition of a point's spherical coordinates, shared by [`SphericalPoints`]
+/// and the builder's fused pass so that both bin every point alike. Branch-free.
+#[inline(always)]
+pub(crate) fn spherical_of([x, y, z]: [f32; 3], min_range_sq: f32) -> Spherical {
+    let horizontal_sq = x * x + y * y;
+    let r_sq = horizontal_sq + z * z;
+    let kept = (r_sq >= min_range_sq) & (r_sq > 0.0);
+    Spherical {
+        azimuth: (fast_atan2(y, x) + PI) * (1.0 / TAU),
+        polar: fast_atan2(horizontal_sq.sqrt(), z) * FRAC_1_PI,
+        range_sq: if kept { r_sq } else { f32::INFINITY },
+    }
+}
+
+/// Writes one point per output slot (the outputs are as long as `points`).
+#[inline(always)]
+fn write_spherical(
+    points: impl Iterator<Item = [f32; 3]>,
+    min_range_sq: f32,
+    [x_out, y_out, z_out]: [&mut [f32]; 3],
+    [azimuth_out, polar_out, range_sq_out]: [&mut [f32]; 3],
+) {
+    let outputs = x_out
+        .iter_mut()
+        .zip(y_out)
+        .zip(z_out)
+        .zip(azimuth_out)
+        .zip(polar_out)
+        .zip(range_sq_out);
+    for (point, (((((x, y), z), azimuth), polar), range_sq)) in points.zip(outputs) {
+        [*x, *y, *z] = point;
+        let s = spherical_of(point, min_range_sq);
+        (*azimuth, *polar, *range_sq) = (s.azimuth, s.polar, s.range_sq);
+    }
+}
+
+multiversion! {
+    fn world_to_spherical(
+        points_in_world: &[[f32; 3]],
+        body_from_world: &BodyFromWorld,
+        min_range_sq: f32,
+        xyz: [&mut [f32]; 3],
+        angles_and_range: [&mut [f32]; 3],
+    ) {
+        let body_from_world = *body_from_world;
+        write_spherical(
+            points_in_world.iter().map(|&p| body_from_world.apply(p)),
+            min_range_sq,
+            xyz,
+            angles_and_range,
+        );
+    }
+}
+
+multiversion! {
+    fn body_to_spherical(
+        points_in_body: &[[f32; 3]],
+        min_range_sq: f32,
+        xyz: [&mut [f32]; 3],
+        angles_and_range: [&mut [f32]; 3],
+    ) {
+        write_spherical(points_in_body.iter().copied(), min_range_sq, xyz, angles_and_range);
     }
 }
 

@@ -176,6 +176,8 @@ fn build_room_panorama(
     let config = PanoramaConfig {
         max_points: RAYS,
         max_scans: RAYS / SCAN_MAX_POINTS + 1,
+        // Every ray's point is checked, whatever the default stride.
+        point_stride: 1,
         ..Default::default()
     };
     let mut builder = PanoramaBuilder::new(config).expect("valid config");
