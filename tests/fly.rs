@@ -114,3 +114,60 @@ fn a_bad_policy_is_named_with_the_valid_ones() {
         "{stderr}"
     );
 }
+
+#[test]
+fn bench_policies_averages_over_the_seeds_it_is_given() {
+    let out = tempfile::tempdir().expect("temp dir");
+    let result = std::process::Command::new(AEOS)
+        .args([
+            "bench",
+            "policies",
+            "--scenes",
+            "cave",
+            "--policies",
+            "fixed-slow,mpc",
+            "--seconds",
+            "2",
+            "--seeds",
+            "1,2",
+            "--out",
+        ])
+        .arg(out.path())
+        .output()
+        .expect("run aeos");
+    let stdout = String::from_utf8_lossy(&result.stdout);
+    assert!(
+        result.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&result.stderr)
+    );
+    assert!(stdout.contains("mean over seed(s) 1, 2"), "{stdout}");
+    let row = stdout
+        .lines()
+        .find(|l| l.starts_with("| cave |"))
+        .expect("a cave row");
+    assert_eq!(row.matches('(').count(), 2, "{row}");
+    let json: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.path().join("policies.json")).expect("policies.json"),
+    )
+    .expect("valid JSON");
+    let flights = json.as_array().expect("an array");
+    assert_eq!(flights.len(), 4);
+    // The APE in the table is the mean of the two seeds' flights.
+    let apes: Vec<f64> = flights
+        .iter()
+        .filter(|f| f["summary"]["policy"] == "fixed-slow")
+        .map(|f| f["summary"]["ape_rmse_m"].as_f64().expect("an APE"))
+        .collect();
+    let mean = (apes[0] + apes[1]) / 2.0;
+    assert!(row.contains(&format!("{mean:.3} (")), "{row} vs {mean}");
+    for seed in ["1", "2"] {
+        assert!(out
+            .path()
+            .join(seed)
+            .join("cave")
+            .join("mpc")
+            .join("summary.json")
+            .exists());
+    }
+}

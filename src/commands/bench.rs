@@ -70,9 +70,11 @@ pub enum BenchCommand {
         /// Seconds flown per scene.
         #[arg(long, default_value_t = 60.0)]
         seconds: f64,
-        #[arg(long, default_value_t = 1)]
-        seed: u64,
-        /// Each flight's log, trajectories and summary go to OUT/SCENE/POLICY/.
+        /// Seeds of the sensor noise, comma-separated: every policy flies every scene once
+        /// per seed and the table shows the mean over the seeds.
+        #[arg(long, value_delimiter = ',', default_value = "1")]
+        seeds: Vec<u64>,
+        /// Each flight's log, trajectories and summary go to OUT/SEED/SCENE/POLICY/.
         #[arg(long, default_value = "out/policies")]
         out: std::path::PathBuf,
         /// Onboard configuration of the stages (default: config/onboard.toml if present).
@@ -177,13 +179,21 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             policies,
             sensor,
             seconds,
-            seed,
+            seeds,
             out,
             config,
         } => {
             let (config, _) =
                 crate::onboard_config::OnboardConfig::load_or_default(config.as_deref())?;
-            policies_table(&config, &scenes, &policies, &sensor, seconds, seed, &out)
+            let run = crate::commands::bench_policies::PoliciesRun {
+                scenes: &scenes,
+                policies: &policies,
+                sensor: &sensor,
+                seconds,
+                seeds: &seeds,
+                out: &out,
+            };
+            crate::commands::bench_policies::run(&config, &run)
         }
         BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
         BenchCommand::Stress { latency, stress } => {
@@ -194,76 +204,4 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
     }
-}
-
-fn policies_table(
-    config: &crate::onboard_config::OnboardConfig,
-    scenes: &[String],
-    policies: &[String],
-    sensor: &str,
-    seconds: f64,
-    seed: u64,
-    out: &std::path::Path,
-) -> anyhow::Result<ExitCode> {
-    let kinds = crate::commands::sim::scene_kinds(scenes)?;
-    let policies: Vec<aeos_controller::Policy> = policies
-        .iter()
-        .map(|p| p.parse().map_err(|e| anyhow::anyhow!("--policies: {e}")))
-        .collect::<anyhow::Result<_>>()?;
-    let bar = indicatif::ProgressBar::new((kinds.len() * policies.len()) as u64);
-    let mut rows = Vec::new();
-    let mut summaries = Vec::new();
-    for kind in &kinds {
-        let mut row = Vec::new();
-        for policy in &policies {
-            bar.set_message(format!("{} {policy}", kind.name()));
-            let flight = crate::commands::sim::FlightArgs {
-                scene: Some(kind.name().to_string()),
-                map: None,
-                trajectory: None,
-                motion: None,
-                sensor: sensor.to_string(),
-                seed,
-            };
-            let dir = out.join(kind.name()).join(policy.to_string());
-            let summary = crate::commands::fly::fly_lockstep_summary(
-                config, &flight, *policy, seconds, &dir,
-            )?;
-            row.push((summary.ape_rmse_m, summary.mean_rotor_speed_rad_s));
-            summaries.push(summary);
-            bar.inc(1);
-        }
-        rows.push((kind.name(), row));
-    }
-    bar.finish_and_clear();
-    let header: Vec<String> = policies.iter().map(|p| p.to_string()).collect();
-    println!("{sensor}: APE rmse (m) over {seconds:.0} s, SE(3)-aligned (mean rotor speed rad/s in brackets)\n");
-    println!("| scene | {} |", header.join(" | "));
-    println!("|---|{}", "---:|".repeat(policies.len()));
-    let mut sums = vec![0.0; policies.len()];
-    for (scene, row) in &rows {
-        let cells: Vec<String> = row
-            .iter()
-            .enumerate()
-            .map(|(i, (ape, speed))| {
-                sums[i] += ape.unwrap_or(f64::NAN);
-                format!(
-                    "{} ({speed:.1})",
-                    ape.map_or("n/a".into(), |a| format!("{a:.3}"))
-                )
-            })
-            .collect();
-        println!("| {scene} | {} |", cells.join(" | "));
-    }
-    let means: Vec<String> = sums
-        .iter()
-        .map(|s| format!("**{:.3}**", s / rows.len().max(1) as f64))
-        .collect();
-    println!("| mean | {} |", means.join(" | "));
-    std::fs::create_dir_all(out)?;
-    std::fs::write(
-        out.join("policies.json"),
-        serde_json::to_string_pretty(&summaries)?,
-    )?;
-    Ok(ExitCode::SUCCESS)
 }

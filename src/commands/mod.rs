@@ -3,6 +3,7 @@
 mod ape;
 mod bench;
 mod bench_latency;
+mod bench_policies;
 mod export_scans;
 pub mod fly;
 pub mod latency_stats;
