@@ -128,8 +128,12 @@ fn main() {
     );
 
     // The whole step: profile -> C_unc, panorama -> network -> C_nn, solve, command.
-    let mut controller =
-        Controller::new(ControllerConfig::default(), NeuralCostMap::seeded(1)).expect("config");
+    let config = ControllerConfig {
+        policy: aeos_controller::Policy::Aeos,
+        warmup_s: 0.0,
+        ..ControllerConfig::default()
+    };
+    let mut controller = Controller::new(config, NeuralCostMap::seeded(1)).expect("config");
     let mut odometry = Odometry::zeroed();
     odometry.orientation = [0.0, 0.0, 0.0, 1.0];
     odometry.velocity = [2.0, 0.1, 0.0];
