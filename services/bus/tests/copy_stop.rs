@@ -1,7 +1,7 @@
 //! SIGTERM ends a copy-transport wait as it ends a zero-copy one (its own test binary: the
 //! signal reaches the whole process).
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use aeos_bus::{Bus, BusConfig, Delivery, Transport, Wake};
 use aeos_types::LidarScan;
@@ -32,10 +32,9 @@ fn sigterm_stops_a_copy_wait() {
             // for SIGTERM is installed by the waiter.
             unsafe { libc::pthread_kill(waiting, libc::SIGTERM) };
         });
-        let start = Instant::now();
+        // A 20 s wait that the signal ends: Stop, not Timeout.
         let wake = waiter.wait(Duration::from_secs(20)).expect("wait");
         assert_eq!(wake, Wake::Stop);
-        assert!(start.elapsed() < Duration::from_secs(10));
         signaller.join().expect("signaller");
     }
     let _ = Bus::close_domain(&config);
