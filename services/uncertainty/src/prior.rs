@@ -6,7 +6,7 @@
 //! with `T = diag(I, R_world_from_body)` the prior information becomes `T^T Sigma^-1 T`.
 
 use aeos_types::Odometry;
-use nalgebra::{Matrix6, Quaternion, UnitQuaternion};
+use nalgebra::{Matrix6, Quaternion, Rotation3, UnitQuaternion};
 
 use crate::error::UncertaintyError;
 
@@ -19,15 +19,9 @@ pub struct PriorInformation {
 impl PriorInformation {
     /// From an odometry message's covariance and orientation.
     pub fn from_odometry(odometry: &Odometry) -> Result<Self, UncertaintyError> {
-        let [x, y, z, w] = odometry.orientation;
-        let quaternion = Quaternion::new(w, x, y, z);
-        let norm = quaternion.norm();
-        if !(norm.is_finite() && norm > 0.5 && norm < 2.0) {
-            return Err(UncertaintyError::InvalidPrior(
-                "orientation is not a unit quaternion",
-            ));
-        }
-        let world_from_body = UnitQuaternion::from_quaternion(quaternion).to_rotation_matrix();
+        let world_from_body = rotation_of(&odometry.orientation).ok_or(
+            UncertaintyError::InvalidPrior("orientation is not a unit quaternion"),
+        )?;
         let covariance = Matrix6::from_row_slice(&odometry.covariance);
         let information = information_of(&covariance)?;
         let mut change = Matrix6::identity();
@@ -49,6 +43,15 @@ impl PriorInformation {
     pub fn information_in_body(&self) -> &Matrix6<f64> {
         &self.information_in_body
     }
+}
+
+/// The rotation of a quaternion given as x, y, z, w, if it is near unit length.
+pub(crate) fn rotation_of(orientation: &[f64; 4]) -> Option<Rotation3<f64>> {
+    let [x, y, z, w] = *orientation;
+    let quaternion = Quaternion::new(w, x, y, z);
+    let norm = quaternion.norm();
+    (norm.is_finite() && norm > 0.5 && norm < 2.0)
+        .then(|| UnitQuaternion::from_quaternion(quaternion).to_rotation_matrix())
 }
 
 fn information_of(covariance: &Matrix6<f64>) -> Result<Matrix6<f64>, UncertaintyError> {

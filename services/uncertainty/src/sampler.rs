@@ -7,7 +7,7 @@
 //! default 5 deg step is five columns). Last, a 6x6 Cholesky per angle for `tr(A^-1)`.
 
 use aeos_types::{Panorama, UncertaintyProfile, UNCERTAINTY_MAX_SAMPLES};
-use nalgebra::{Matrix6, Quaternion, Rotation3, UnitQuaternion};
+use nalgebra::Matrix6;
 use tracing::{debug, warn};
 
 use crate::config::UncertaintyConfig;
@@ -19,7 +19,7 @@ use crate::inverse_trace::trace_of_inverse;
 use crate::mask::SeenMask;
 use crate::pixel::PixelCounts;
 use crate::prefix::RowPrefixSum;
-use crate::prior::PriorInformation;
+use crate::prior::{rotation_of, PriorInformation};
 use crate::reference;
 use crate::view_memory::ViewMemory;
 
@@ -136,7 +136,9 @@ impl UncertaintySampler {
             base += prior.information_in_body();
         }
         let world_from_body = match self.memory {
-            Some(_) => Some(rotation_of(&panorama.body_orientation)?),
+            Some(_) => Some(rotation_of(&panorama.body_orientation).ok_or(
+                UncertaintyError::InvalidPanoramaPose("body orientation is not a unit quaternion"),
+            )?),
             None => None,
         };
         if let (Some(memory), Some(rotation)) = (&mut self.memory, &world_from_body) {
@@ -202,16 +204,4 @@ impl UncertaintySampler {
     pub fn lambda_at(&self, panorama: &Panorama, theta: f64) -> Matrix6<f64> {
         reference::lambda_at(&self.fov, &self.directions, panorama, theta).0
     }
-}
-
-fn rotation_of(orientation: &[f64; 4]) -> Result<Rotation3<f64>, UncertaintyError> {
-    let [x, y, z, w] = *orientation;
-    let quaternion = Quaternion::new(w, x, y, z);
-    let norm = quaternion.norm();
-    if !(norm.is_finite() && norm > 0.5 && norm < 2.0) {
-        return Err(UncertaintyError::InvalidPanoramaPose(
-            "body orientation is not a unit quaternion",
-        ));
-    }
-    Ok(UnitQuaternion::from_quaternion(quaternion).to_rotation_matrix())
 }
