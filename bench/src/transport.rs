@@ -1205,6 +1205,32 @@ struct Recorder<'a> {
 }
 
 impl<'a> Recorder<'a> {
+    /// An error past the run's deadline; `true` (stop receiving) when messages came and
+    /// then none for `IDLE_TIMEOUT`: the publisher is gone.
+    fn out_of_time(
+        &self,
+        transport: Transport,
+        now: Instant,
+        deadline: Instant,
+        last_message: Instant,
+    ) -> Result<bool, BenchError> {
+        if now >= deadline {
+            return Err(BenchError::Timeout {
+                transport,
+                what: format!("receiving {} messages", self.args.total()),
+                timeout: self.args.run_for,
+            });
+        }
+        let idle = self.received > 0 && now - last_message > IDLE_TIMEOUT;
+        if idle {
+            tracing::warn!(
+                "{transport}: no message for {IDLE_TIMEOUT:?} after seq {}; the publisher is gone",
+                self.next_seq.saturating_sub(1)
+            );
+        }
+        Ok(idle)
+    }
+
     fn new(args: &'a PeerArgs) -> Self {
         Self {
             args,
@@ -1311,18 +1337,7 @@ fn zero_copy_event(
     let mut last_message = Instant::now();
     while !recorder.done {
         let now = Instant::now();
-        if now >= deadline {
-            return Err(BenchError::Timeout {
-                transport: T,
-                what: format!("receiving {} messages", args.total()),
-                timeout: args.run_for,
-            });
-        }
-        if recorder.received > 0 && now - last_message > IDLE_TIMEOUT {
-            tracing::warn!(
-                "{T}: no message for {IDLE_TIMEOUT:?} after seq {}; the publisher is gone",
-                recorder.next_seq.saturating_sub(1)
-            );
+        if recorder.out_of_time(T, now, deadline, last_message)? {
             break;
         }
         let timeout = Duration::from_millis(100).min(deadline - now);
@@ -1381,18 +1396,7 @@ fn zero_copy_poll(
         idle_spins = idle_spins.wrapping_add(1);
         if idle_spins.is_multiple_of(POLL_CHECK_EVERY) {
             let now = Instant::now();
-            if now >= deadline {
-                return Err(BenchError::Timeout {
-                    transport: T,
-                    what: format!("receiving {} messages", args.total()),
-                    timeout: args.run_for,
-                });
-            }
-            if recorder.received > 0 && now - last_message > IDLE_TIMEOUT {
-                tracing::warn!(
-                    "{T}: no message for {IDLE_TIMEOUT:?} after seq {}; the publisher is gone",
-                    recorder.next_seq.saturating_sub(1)
-                );
+            if recorder.out_of_time(T, now, deadline, last_message)? {
                 break;
             }
             if bus.termination_requested() {
