@@ -1,12 +1,15 @@
 //! The copy transport (`Transport::Copy`): the same publisher, loan, subscriber and waiter
 //! as zero-copy, the bytes moved through Unix domain sockets.
 
+mod common;
+
 use std::time::{Duration, Instant};
 
 use aeos_bus::{
     Bus, BusConfig, BusError, Delivery, Publisher, Subscriber, Transport, Waiter, Wake,
 };
 use aeos_types::{LidarScan, Message, ScanPoint, ServiceStatus, Stage, SCAN_MAX_POINTS};
+use common::DomainGuard;
 
 fn config(test: &str, delivery: Delivery) -> BusConfig {
     BusConfig {
@@ -15,18 +18,6 @@ fn config(test: &str, delivery: Delivery) -> BusConfig {
         max_block: Duration::from_secs(5),
         transport: Transport::Copy,
         iceoryx2_config: None,
-    }
-}
-
-/// Closes the domain after the bus (declared later, so dropped earlier) is gone.
-struct DomainGuard(BusConfig);
-
-impl Drop for DomainGuard {
-    fn drop(&mut self) {
-        let left = Bus::close_domain(&self.0).expect("close");
-        if !std::thread::panicking() {
-            assert!(left.is_empty(), "left behind: {left:?}");
-        }
     }
 }
 

@@ -1,7 +1,10 @@
+mod common;
+
 use std::time::Duration;
 
 use aeos_bus::{Bus, BusConfig, Delivery, Wake};
 use aeos_types::{LidarScan, Message, RawImu, ScanPoint, Stage};
+use common::DomainGuard;
 
 fn config(test: &str, delivery: Delivery) -> BusConfig {
     BusConfig {
@@ -69,18 +72,6 @@ fn a_full_scan_goes_through_shared_memory_and_wakes_the_waiter() {
     }
     let left = Bus::close_domain(&config).expect("close");
     assert!(left.is_empty(), "left behind: {left:?}");
-}
-
-/// Closes the domain after the bus (declared later, so dropped earlier) is gone.
-struct DomainGuard(BusConfig);
-
-impl Drop for DomainGuard {
-    fn drop(&mut self) {
-        let left = Bus::close_domain(&self.0).expect("close");
-        if !std::thread::panicking() {
-            assert!(left.is_empty(), "left behind: {left:?}");
-        }
-    }
 }
 
 fn imu(seq: u64) -> RawImu {
