@@ -23,7 +23,18 @@ struct Cli {
 fn main() -> ExitCode {
     init_logging();
     let cli = Cli::parse();
-    match commands::run(cli.command) {
+    // The stage cores split their heaviest loops in two with rayon::join. The command runs
+    // on one of the pool's threads, so that a split runs its first half in place and wakes
+    // one helper, instead of handing both halves to the pool from outside and sleeping.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .thread_name(|i| format!("aeos-{i}"))
+        .stack_size(8 << 20)
+        .build();
+    let result = match pool {
+        Ok(pool) => pool.install(|| commands::run(cli.command)),
+        Err(e) => Err(anyhow::Error::new(e).context("cannot start the worker threads")),
+    };
+    match result {
         Ok(code) => code,
         Err(e) => {
             tracing::error!("{e:#}");

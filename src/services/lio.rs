@@ -69,8 +69,10 @@ impl LioShell {
         })
     }
 
+    /// The scan joins the map after its odometry is out: the map's growth is not on the
+    /// way to the motor command.
     fn process(&mut self, scan: &LidarScan) {
-        let estimate = match self.lio.process_scan(scan) {
+        let estimate = match self.lio.estimate_scan(scan) {
             Ok(estimate) => estimate,
             Err(e) => {
                 self.errors.report("lidar/scan", &e);
@@ -80,6 +82,7 @@ impl LioShell {
         if let Err(e) = self.publish(scan, &estimate) {
             self.failure.get_or_insert(e);
         }
+        self.lio.add_scan_to_map();
     }
 
     fn publish(

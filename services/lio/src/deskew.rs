@@ -14,7 +14,7 @@
 //! filter's IMU propagation) interpolated between its samples. Transforms are [`Iso3`]: a
 //! glam `DQuat` + `DVec3` pair, the same representation as the simulator's `Pose`.
 
-use aeos_types::LidarScan;
+use aeos_types::{LidarScan, ScanPoint};
 use glam::{DMat3, DQuat, DVec3};
 
 /// A rigid transform named by what it maps (`body_from_lidar.transform_point(p_lidar)`):
@@ -340,61 +340,133 @@ pub fn deskew(
     reference_ns: u64,
     out: &mut Vec<DVec3>,
 ) -> DeskewStats {
+    let chain = DeskewChain::new(scan, motion, extrinsics, reference_ns);
+    out.clear();
+    out.reserve(scan.points().len());
+    let mut stats = chain.points_into(scan.points(), out);
+    stats.reference_extrapolated = chain.reference_extrapolated;
+    stats
+}
+
+/// [`deskew`] with the second half of the points done on another rayon thread into
+/// `second_half` and appended to `out`: the same points in the same order.
+pub fn deskew_in_two(
+    scan: &LidarScan,
+    motion: &BodyMotion,
+    extrinsics: &Extrinsics,
+    reference_ns: u64,
+    out: &mut Vec<DVec3>,
+    second_half: &mut Vec<DVec3>,
+) -> DeskewStats {
+    let chain = DeskewChain::new(scan, motion, extrinsics, reference_ns);
     let points = scan.points();
+    let (head, tail) = points.split_at(points.len() / 2);
     out.clear();
     out.reserve(points.len());
-    let mut stats = DeskewStats::default();
-
-    let mut cache = SegmentCache::default();
-    let reference = motion.pose_at_cached(reference_ns, &mut cache);
-    stats.reference_extrapolated = reference.map_or(true, |(_, e)| e);
-    // T_WB(ref)^-1 as a rotation and the body origin at ref, so that large world
-    // coordinates cancel before they are rotated.
-    let reference = reference.map(|(p, _)| (p.rotation.inverse(), p.translation));
-    let knots = reference.and_then(|reference| {
-        Knots::new(
-            motion,
-            reference,
-            extrinsics,
-            scan.start_time_ns,
-            scan.end_time_ns,
-        )
-    });
-
-    let rotor_from_lidar = Affine::from(extrinsics.rotor_from_lidar);
-    let mut cursor = 0;
-    for point in points {
-        let p_lidar = DVec3::new(point.x as f64, point.y as f64, point.z as f64);
-        let theta = point.rotor_angle as f64;
-        if !p_lidar.is_finite() || !theta.is_finite() {
-            stats.skipped_nonfinite += 1;
-            continue;
-        }
-        // motor base <- rotor(theta) <- LiDAR, the rotor turn about z by hand.
-        let p_rotor = rotor_from_lidar.apply(p_lidar);
-        let (sin, cos) = sin_cos(theta);
-        let p_motor_base = DVec3::new(
-            cos * p_rotor.x - sin * p_rotor.y,
-            sin * p_rotor.x + cos * p_rotor.y,
-            p_rotor.z,
-        );
-        let t_j = scan.start_time_ns.saturating_add(point.offset_ns as u64);
-        let fast = knots
-            .as_ref()
-            .and_then(|k| k.apply(t_j, p_motor_base, &mut cursor));
-        let (p_body_ref, extrapolated) = match fast {
-            Some(p) => (p, motion.is_outside(t_j)),
-            None => exact_point(motion, reference, extrinsics, t_j, p_motor_base, &mut cache),
-        };
-        if !p_body_ref.is_finite() {
-            stats.skipped_nonfinite += 1;
-            continue;
-        }
-        stats.extrapolated += extrapolated as usize;
-        out.push(p_body_ref);
+    second_half.clear();
+    let (first, second) = rayon::join(
+        || chain.points_into(head, out),
+        || chain.points_into(tail, second_half),
+    );
+    out.extend_from_slice(second_half);
+    DeskewStats {
+        written: out.len(),
+        skipped_nonfinite: first.skipped_nonfinite + second.skipped_nonfinite,
+        extrapolated: first.extrapolated + second.extrapolated,
+        reference_extrapolated: chain.reference_extrapolated,
     }
-    stats.written = out.len();
-    stats
+}
+
+/// Everything a scan's points share on their way to the body frame at the reference.
+struct DeskewChain<'a> {
+    motion: &'a BodyMotion,
+    extrinsics: &'a Extrinsics,
+    start_time_ns: u64,
+    /// T_WB(ref)^-1 as a rotation and the body origin at ref, so that large world
+    /// coordinates cancel before they are rotated.
+    reference: Option<(DQuat, DVec3)>,
+    reference_extrapolated: bool,
+    knots: Option<Knots>,
+    rotor_from_lidar: Affine,
+}
+
+impl<'a> DeskewChain<'a> {
+    fn new(
+        scan: &LidarScan,
+        motion: &'a BodyMotion,
+        extrinsics: &'a Extrinsics,
+        reference_ns: u64,
+    ) -> Self {
+        let reference = motion.pose_at_cached(reference_ns, &mut SegmentCache::default());
+        let reference_extrapolated = reference.is_none_or(|(_, e)| e);
+        let reference = reference.map(|(p, _)| (p.rotation.inverse(), p.translation));
+        let knots = reference.and_then(|reference| {
+            Knots::new(
+                motion,
+                reference,
+                extrinsics,
+                scan.start_time_ns,
+                scan.end_time_ns,
+            )
+        });
+        Self {
+            motion,
+            extrinsics,
+            start_time_ns: scan.start_time_ns,
+            reference,
+            reference_extrapolated,
+            knots,
+            rotor_from_lidar: Affine::from(extrinsics.rotor_from_lidar),
+        }
+    }
+
+    /// Appends the valid ones of `points` to `out`; `written` is what was appended.
+    fn points_into(&self, points: &[ScanPoint], out: &mut Vec<DVec3>) -> DeskewStats {
+        let mut stats = DeskewStats::default();
+        let mut cache = SegmentCache::default();
+        let mut cursor = 0;
+        let before = out.len();
+        for point in points {
+            let p_lidar = DVec3::new(point.x as f64, point.y as f64, point.z as f64);
+            let theta = point.rotor_angle as f64;
+            if !p_lidar.is_finite() || !theta.is_finite() {
+                stats.skipped_nonfinite += 1;
+                continue;
+            }
+            // motor base <- rotor(theta) <- LiDAR, the rotor turn about z by hand.
+            let p_rotor = self.rotor_from_lidar.apply(p_lidar);
+            let (sin, cos) = sin_cos(theta);
+            let p_motor_base = DVec3::new(
+                cos * p_rotor.x - sin * p_rotor.y,
+                sin * p_rotor.x + cos * p_rotor.y,
+                p_rotor.z,
+            );
+            let t_j = self.start_time_ns.saturating_add(point.offset_ns as u64);
+            let fast = self
+                .knots
+                .as_ref()
+                .and_then(|k| k.apply(t_j, p_motor_base, &mut cursor));
+            let (p_body_ref, extrapolated) = match fast {
+                Some(p) => (p, self.motion.is_outside(t_j)),
+                None => exact_point(
+                    self.motion,
+                    self.reference,
+                    self.extrinsics,
+                    t_j,
+                    p_motor_base,
+                    &mut cache,
+                ),
+            };
+            if !p_body_ref.is_finite() {
+                stats.skipped_nonfinite += 1;
+                continue;
+            }
+            stats.extrapolated += extrapolated as usize;
+            out.push(p_body_ref);
+        }
+        stats.written = out.len() - before;
+        stats
+    }
 }
 
 /// One point in the motor base at time `t_j` to the body at the reference, with the pose
@@ -865,5 +937,56 @@ mod tests {
         assert!((at_90 - DVec3::Y).length() < 1e-12);
         let side = e.body_from_lidar(0.0).transform_vector(DVec3::Y);
         assert!((side.z - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn deskew_in_two_equals_deskew_bit_for_bit() {
+        let extrinsics = Extrinsics::mid360_tilted();
+        let mut motion = BodyMotion::new();
+        for k in 0..5u64 {
+            // Samples cover only part of the scan: the rest is extrapolated.
+            motion
+                .push(20_000_000 + k * 15_000_000, some_pose(k as f64 * 0.1))
+                .unwrap();
+        }
+        let mut scan = empty_scan();
+        scan.end_time_ns = 100_000_000;
+        for i in 0..5001u32 {
+            let a = i as f64 * 0.731;
+            let p = if i % 613 == 0 {
+                DVec3::new(f64::NAN, 1.0, 1.0)
+            } else {
+                DVec3::new(4.0 * a.cos(), 4.0 * a.sin(), (a * 0.3).sin())
+            };
+            push_point(&mut scan, p, i * 19_990, a * 0.01);
+        }
+        let mut one = Vec::new();
+        let (mut two, mut second_half) = (Vec::new(), Vec::new());
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .expect("two threads");
+        let serial = deskew(&scan, &motion, &extrinsics, scan.end_time_ns, &mut one);
+        let parallel = pool.install(|| {
+            deskew_in_two(
+                &scan,
+                &motion,
+                &extrinsics,
+                scan.end_time_ns,
+                &mut two,
+                &mut second_half,
+            )
+        });
+        assert_eq!(serial, parallel);
+        assert!(
+            serial.extrapolated > 0 && serial.skipped_nonfinite == 9,
+            "{serial:?}"
+        );
+        let bits = |v: &[DVec3]| -> Vec<[u64; 3]> {
+            v.iter()
+                .map(|p| [p.x.to_bits(), p.y.to_bits(), p.z.to_bits()])
+                .collect()
+        };
+        assert_eq!(bits(&one), bits(&two));
     }
 }

@@ -8,7 +8,7 @@ use aeos_types::{Imu, LidarScan};
 use glam::{DQuat, DVec3};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use crate::deskew::{deskew, BodyMotion, Extrinsics, Iso3};
+use crate::deskew::{deskew_in_two, BodyMotion, Extrinsics, Iso3};
 use crate::propagation::{Covariance, ImuNoiseDensity, NavState, PropagationError, Propagator};
 use crate::update::{iterated_update, UpdateConfig, UpdateError, UpdateReport, UpdateScratch};
 use crate::voxel_map::{VoxelMap, VoxelMapConfig};
@@ -94,10 +94,14 @@ pub struct Lio {
     map: VoxelMap,
     scratch: UpdateScratch,
     deskewed: Vec<DVec3>,
+    /// The second half of the scan, deskewed on the other thread.
+    deskewed_tail: Vec<DVec3>,
     thinned: Vec<DVec3>,
-    keyed: Vec<(u64, DVec3)>,
+    /// The thinning of each half of the deskewed scan.
+    thinning: [Thinning; 2],
     world: Vec<DVec3>,
-    occupied: CellSet,
+    /// The pose of the last estimate while its scan has yet to be added to the map.
+    map_pending: Option<Iso3>,
     /// Where far voxels were last dropped.
     pruned_at: Option<DVec3>,
     /// IMU samples that could not be integrated (gaps, NaN, out of order), all logged.
@@ -115,10 +119,14 @@ impl Lio {
             motion: BodyMotion::new(),
             scratch: UpdateScratch::default(),
             deskewed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            deskewed_tail: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             thinned: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
-            keyed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            thinning: [
+                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS),
+                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            ],
             world: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
-            occupied: CellSet::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            map_pending: None,
             pruned_at: None,
             imu_errors: 0,
         }
@@ -212,6 +220,17 @@ impl Lio {
     /// Deskews the scan with the propagated motion, refines the state at the scan's end
     /// against the map, and adds the scan to the map.
     pub fn process_scan(&mut self, scan: &LidarScan) -> Result<LioEstimate, LioError> {
+        let estimate = self.estimate_scan(scan)?;
+        self.add_scan_to_map();
+        Ok(estimate)
+    }
+
+    /// The first half of [`Lio::process_scan`]: the estimate at the scan's end, without
+    /// adding the scan to the map. A process publishes the estimate before it calls
+    /// [`Lio::add_scan_to_map`], which keeps the map's growth out of the latency; the
+    /// next scan adds the map's share first if it was not called.
+    pub fn estimate_scan(&mut self, scan: &LidarScan) -> Result<LioEstimate, LioError> {
+        self.add_scan_to_map();
         let seq = scan.trace.seq;
         let end = scan.end_time_ns;
         let mut imu_error = None;
@@ -238,21 +257,21 @@ impl Lio {
         }
         propagator.predict_to(end);
         let _ = self.motion.push(end, iso(&propagator.state));
-        let stats = deskew(
+        let stats = deskew_in_two(
             scan,
             &self.motion,
             &self.config.extrinsics,
             end,
             &mut self.deskewed,
+            &mut self.deskewed_tail,
         );
         if stats.written == 0 {
             return Err(LioError::EmptyScan { seq });
         }
-        thin(
+        thin_in_two(
             &self.deskewed,
             self.config.scan_voxel_m,
-            &mut self.occupied,
-            &mut self.keyed,
+            &mut self.thinning,
             &mut self.thinned,
         );
         let first = self.map.point_count() == 0;
@@ -271,6 +290,23 @@ impl Lio {
             Some(report)
         };
         let pose = iso(&propagator.state);
+        self.map_pending = Some(pose);
+        self.motion.clear();
+        let _ = self.motion.push(end, pose);
+        Ok(LioEstimate {
+            time_ns: end,
+            state: propagator.state,
+            covariance: propagator.covariance,
+            update,
+            points_used: self.thinned.len(),
+        })
+    }
+
+    /// Adds the last estimated scan, thinned, to the map at its estimated pose (once).
+    pub fn add_scan_to_map(&mut self) {
+        let Some(pose) = self.map_pending.take() else {
+            return;
+        };
         self.world.clear();
         self.world
             .extend(self.thinned.iter().map(|p| pose.transform_point(*p)));
@@ -284,43 +320,70 @@ impl Lio {
                 .remove_far(pose.translation, self.config.map_radius_m);
             self.pruned_at = Some(pose.translation);
         }
-        self.motion.clear();
-        let _ = self.motion.push(end, pose);
-        Ok(LioEstimate {
-            time_ns: end,
-            state: propagator.state,
-            covariance: propagator.covariance,
-            update,
-            points_used: self.thinned.len(),
-        })
     }
 }
 
 /// One point per voxel (the first), into `out`, in Morton order of the voxels: the map
-/// search then meets the voxels it just loaded, and its cost is mostly cache misses.
-fn thin(
-    points: &[DVec3],
-    voxel: f64,
-    occupied: &mut CellSet,
-    keyed: &mut Vec<(u64, DVec3)>,
-    out: &mut Vec<DVec3>,
-) {
-    occupied.clear();
-    keyed.clear();
-    let inv = 1.0 / voxel;
-    for p in points {
-        let key = morton_key((
-            floor_i64(p.x * inv),
-            floor_i64(p.y * inv),
-            floor_i64(p.z * inv),
-        ));
-        if occupied.insert(key) {
-            keyed.push((key, *p));
+/// search then meets the voxels it just loaded, and its cost is mostly cache misses. Each
+/// half of the points is thinned on its own rayon thread and the two are merged; where
+/// both halves have a voxel the first half's point is the first, so the result is the
+/// same as one pass over all points.
+fn thin_in_two(points: &[DVec3], voxel: f64, halves: &mut [Thinning; 2], out: &mut Vec<DVec3>) {
+    let (head, tail) = points.split_at(points.len() / 2);
+    let [first, second] = halves;
+    rayon::join(|| first.thin(head, voxel), || second.thin(tail, voxel));
+    out.clear();
+    let (mut a, mut b) = (
+        first.keyed.iter().peekable(),
+        second.keyed.iter().peekable(),
+    );
+    loop {
+        let next = match (a.peek(), b.peek()) {
+            (Some(x), Some(y)) if x.0 == y.0 => {
+                b.next();
+                a.next()
+            }
+            (Some(x), Some(y)) if x.0 < y.0 => a.next(),
+            (Some(_), Some(_)) | (None, Some(_)) => b.next(),
+            (Some(_), None) => a.next(),
+            (None, None) => break,
+        };
+        if let Some((_, p)) = next {
+            out.push(*p);
         }
     }
-    keyed.sort_unstable_by_key(|(key, _)| *key);
-    out.clear();
-    out.extend(keyed.iter().map(|(_, p)| *p));
+}
+
+/// One half of a scan's thinning: its voxels' first points, sorted by Morton key.
+struct Thinning {
+    occupied: CellSet,
+    keyed: Vec<(u64, DVec3)>,
+}
+
+impl Thinning {
+    fn with_capacity(points: usize) -> Self {
+        Self {
+            occupied: CellSet::with_capacity(points),
+            keyed: Vec::with_capacity(points),
+        }
+    }
+
+    fn thin(&mut self, points: &[DVec3], voxel: f64) {
+        self.occupied.clear();
+        self.keyed.clear();
+        let inv = 1.0 / voxel;
+        for p in points {
+            let key = morton_key((
+                floor_i64(p.x * inv),
+                floor_i64(p.y * inv),
+                floor_i64(p.z * inv),
+            ));
+            if self.occupied.insert(key) {
+                self.keyed.push((key, *p));
+            }
+        }
+        self.keyed.sort_unstable_by_key(|(key, _)| *key);
+    }
 }
 
 /// A set of Morton keys for one scan's voxels: open addressing in a table twice the
@@ -401,4 +464,41 @@ fn iso(state: &NavState) -> Iso3 {
 /// The inverse of [`iso`], for callers that hold glam poses.
 pub fn nav_rotation(q: DQuat) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q.w, q.x, q.y, q.z))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The first point of each voxel in Morton order, the plain way.
+    fn thin_in_one(points: &[DVec3], voxel: f64) -> Vec<DVec3> {
+        let mut one = Thinning::with_capacity(points.len());
+        one.thin(points, voxel);
+        one.keyed.iter().map(|(_, p)| *p).collect()
+    }
+
+    #[test]
+    fn thin_in_two_keeps_the_first_point_of_each_voxel() {
+        let mut state = 0x2545_f491_4f6c_dd1du64;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // Clustered points, so that many voxels have points in both halves.
+        let points: Vec<DVec3> = (0..6001)
+            .map(|_| DVec3::new(next() * 3.0 - 1.5, next() * 3.0, next() * 0.6) * 2.0)
+            .collect();
+        let mut halves = [Thinning::with_capacity(6001), Thinning::with_capacity(6001)];
+        let mut out = Vec::new();
+        thin_in_two(&points, 0.3, &mut halves, &mut out);
+        let expected = thin_in_one(&points, 0.3);
+        assert!(
+            expected.len() < 3000,
+            "voxels must be shared: {}",
+            expected.len()
+        );
+        assert_eq!(out, expected);
+    }
 }

@@ -90,7 +90,8 @@ pub enum UpdateError {
 /// Scratch buffers, kept between scans so that an update allocates nothing.
 #[derive(Debug, Default)]
 pub struct UpdateScratch {
-    neighbours: Vec<(f64, DVec3)>,
+    /// The two threads' shares of the plane search.
+    halves: [SearchHalf; 2],
     rows: Vec<(SVector<f64, 6>, f64)>,
     /// (point in the body frame, plane normal, plane offset) of each matched point.
     planes: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
@@ -176,9 +177,13 @@ pub fn iterated_update(
     Ok(report)
 }
 
-/// The map plane under each of a `share` of the points at the current state. The points
-/// are picked by the golden-ratio sequence, which spreads them evenly over the scan without
-/// the aliasing a fixed stride has on points in a regular order.
+/// Below this many scan points the plane search runs on one thread: splitting would cost
+/// more than it saves.
+const PARALLEL_SEARCH_POINTS: usize = 512;
+
+/// The map plane under each of a `share` of the points at the current state, into
+/// `scratch.planes` in the order of the points. The two halves of the scan are searched on
+/// two threads (rayon) and joined in order, so the result does not depend on the threads.
 fn find_planes(
     state: &NavState,
     points_in_body: &[DVec3],
@@ -187,48 +192,95 @@ fn find_planes(
     config: &UpdateConfig,
     scratch: &mut UpdateScratch,
 ) {
-    scratch.planes.clear();
-    // The query's voxel and its face neighbours hold every point within one voxel size
-    // along the axes; a wider search (a large initial error) needs the exact one.
-    let nearby_search = config.max_neighbour_distance <= map.config().voxel_size;
-    let rotation = state.rotation.to_rotation_matrix().into_inner();
-    const GOLDEN: f64 = 0.618_033_988_749_894_8;
-    let to_world = |p: &DVec3| {
-        let p_b = Vector3::new(p.x, p.y, p.z);
-        let p_w = rotation * p_b + state.position;
-        (p_b, DVec3::new(p_w.x, p_w.y, p_w.z))
+    let search = PlaneSearch {
+        rotation: state.rotation.to_rotation_matrix().into_inner(),
+        position: state.position,
+        share,
+        map,
+        config,
     };
-    let mut picked = points_in_body
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| share >= 1.0 || (*i as f64 * GOLDEN).fract() < share)
-        .map(|(_, p)| to_world(p))
-        .peekable();
-    while let Some((p_b, query)) = picked.next() {
-        if nearby_search {
-            // The next query's voxels load while this one's are searched.
-            if let Some((_, next)) = picked.peek() {
-                map.prefetch_nearby(*next);
+    let [first, second] = &mut scratch.halves;
+    if points_in_body.len() < PARALLEL_SEARCH_POINTS {
+        search.run(points_in_body, 0, first);
+        second.planes.clear();
+    } else {
+        let middle = points_in_body.len() / 2;
+        let (head, tail) = points_in_body.split_at(middle);
+        rayon::join(
+            || search.run(head, 0, first),
+            || search.run(tail, middle, second),
+        );
+    }
+    scratch.planes.clear();
+    scratch.planes.extend_from_slice(&first.planes);
+    scratch.planes.extend_from_slice(&second.planes);
+}
+
+/// Buffers of one thread's share of the plane search.
+#[derive(Debug, Default)]
+struct SearchHalf {
+    neighbours: Vec<(f64, DVec3)>,
+    planes: Vec<(Vector3<f64>, Vector3<f64>, f64)>,
+}
+
+/// What the plane search of one state needs, shared by its threads.
+struct PlaneSearch<'a> {
+    rotation: Matrix3<f64>,
+    position: Vector3<f64>,
+    share: f64,
+    map: &'a VoxelMap,
+    config: &'a UpdateConfig,
+}
+
+impl PlaneSearch<'_> {
+    /// Searches `points`, the scan's points from index `first_index` on. The points are
+    /// picked by the golden-ratio sequence of their index in the scan, which spreads them
+    /// evenly without the aliasing a fixed stride has on points in a regular order.
+    fn run(&self, points: &[DVec3], first_index: usize, half: &mut SearchHalf) {
+        half.planes.clear();
+        let (map, config) = (self.map, self.config);
+        // The query's voxel and its face neighbours hold every point within one voxel size
+        // along the axes; a wider search (a large initial error) needs the exact one.
+        let nearby_search = config.max_neighbour_distance <= map.config().voxel_size;
+        const GOLDEN: f64 = 0.618_033_988_749_894_8;
+        let to_world = |p: &DVec3| {
+            let p_b = Vector3::new(p.x, p.y, p.z);
+            let p_w = self.rotation * p_b + self.position;
+            (p_b, DVec3::new(p_w.x, p_w.y, p_w.z))
+        };
+        let share = self.share;
+        let mut picked = points
+            .iter()
+            .enumerate()
+            .filter(|(i, _)| share >= 1.0 || ((first_index + *i) as f64 * GOLDEN).fract() < share)
+            .map(|(_, p)| to_world(p))
+            .peekable();
+        while let Some((p_b, query)) = picked.next() {
+            if nearby_search {
+                // The next query's voxels load while this one's are searched.
+                if let Some((_, next)) = picked.peek() {
+                    map.prefetch_nearby(*next);
+                }
+                map.knn_nearby(
+                    query,
+                    config.plane_points,
+                    config.max_neighbour_distance,
+                    &mut half.neighbours,
+                );
+            } else {
+                map.knn(
+                    query,
+                    config.plane_points,
+                    config.max_neighbour_distance,
+                    &mut half.neighbours,
+                );
             }
-            map.knn_nearby(
-                query,
-                config.plane_points,
-                config.max_neighbour_distance,
-                &mut scratch.neighbours,
-            );
-        } else {
-            map.knn(
-                query,
-                config.plane_points,
-                config.max_neighbour_distance,
-                &mut scratch.neighbours,
-            );
-        }
-        if scratch.neighbours.len() < config.plane_points {
-            continue;
-        }
-        if let Some((normal, d)) = fit_plane(&scratch.neighbours, config.plane_thickness) {
-            scratch.planes.push((p_b, normal, d));
+            if half.neighbours.len() < config.plane_points {
+                continue;
+            }
+            if let Some((normal, d)) = fit_plane(&half.neighbours, config.plane_thickness) {
+                half.planes.push((p_b, normal, d));
+            }
         }
     }
 }
