@@ -45,6 +45,10 @@ pub struct SupervisorConfig {
     pub stable_after_s: f64,
     /// Time given to services to stop after SIGTERM before SIGKILL (default 3000 ms).
     pub stop_timeout_ms: u64,
+    /// While the services run, idle CPUs are held to at most this wake-up latency
+    /// through the kernel's PM QoS request, `/dev/cpu_dma_latency` (default 0 us: no deep
+    /// idle state; costs power). Negative: the idle states are left alone.
+    pub max_cpu_wake_latency_us: i64,
 }
 
 impl Default for SupervisorConfig {
@@ -55,6 +59,7 @@ impl Default for SupervisorConfig {
             restart_backoff_max_ms: 5000,
             stable_after_s: 10.0,
             stop_timeout_ms: 3000,
+            max_cpu_wake_latency_us: 0,
         }
     }
 }

@@ -19,7 +19,7 @@ use crate::commands::latency_stats::{LatencyUs, StageLatencies, END_TO_END};
 use crate::commands::stress::{Stress, StressApplied, StressArgs};
 use crate::onboard_config::OnboardConfig;
 use crate::plots::canvas::{colormap, Canvas};
-use crate::supervisor::{run_with, Progress, StatusTable};
+use crate::supervisor::{run_with, CpuWakeLatency, Progress, StatusTable};
 
 #[derive(Debug, Args)]
 pub struct LatencyArgs {
@@ -86,6 +86,9 @@ struct LatencyReport {
     /// summed over the services (from their last status).
     bus_drops: u64,
     bus_gaps: u64,
+    /// Whether idle CPUs were held to a short wake-up ([supervisor]
+    /// max_cpu_wake_latency_us).
+    cpu_idle: String,
 }
 
 /// `--transport both`: the two runs and copy / zero-copy per stage.
@@ -266,6 +269,10 @@ fn run_one(
         bus_gaps = reported.iter().map(|s| s.sequence_gaps).sum();
     };
     let stress = stress.map(Stress::start).transpose()?;
+    // The supervisor holds the same request; this one only finds out whether it holds.
+    let cpu_idle = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us)
+        .state()
+        .describe();
     let started = Instant::now();
     let ran = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick));
     let wall_seconds = started.elapsed().as_secs_f64();
@@ -316,6 +323,7 @@ fn run_one(
         stress: stress_applied,
         bus_drops,
         bus_gaps,
+        cpu_idle,
     })
 }
 
@@ -424,8 +432,8 @@ fn to_markdown(r: &LatencyReport) -> String {
         )
     });
     let mut s = format!(
-        "{} at {} over {}{stress}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period, {} bus drops, {} sequence gaps; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
-        r.flight, r.speed, r.transport, r.scans_in_flight, r.odometry, r.commands, r.dropped_scans, r.late_commands,
+        "{} at {} over {}{stress}, {}: {} scans in the flight, {} odometry, {} commands, {} dropped, {} later than a scan period, {} bus drops, {} sequence gaps; {:.1} s of log in {:.1} s ({:.2}x real time)\n\n",
+        r.flight, r.speed, r.transport, r.cpu_idle, r.scans_in_flight, r.odometry, r.commands, r.dropped_scans, r.late_commands,
         r.bus_drops, r.bus_gaps, r.log_seconds, r.wall_seconds, r.times_real_time
     );
     s.push_str("| stage | n | p50 us | p90 us | p99 us | p99.9 us | max us |\n|---|---:|---:|---:|---:|---:|---:|\n");

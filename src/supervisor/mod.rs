@@ -3,6 +3,7 @@
 
 mod child;
 pub mod status_table;
+pub mod wake_latency;
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -14,6 +15,7 @@ use aeos_types::ServiceStatus;
 use crate::onboard_config::OnboardConfig;
 use child::SupervisedChild;
 pub use status_table::StatusTable;
+pub use wake_latency::CpuWakeLatency;
 
 /// How the supervisor shows its services while they run.
 pub enum Progress<'a> {
@@ -39,6 +41,7 @@ pub fn run_with(
     mut progress: Progress<'_>,
 ) -> anyhow::Result<ExitCode> {
     let exe = std::env::current_exe()?;
+    let _wake_latency = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us);
     let mut children: Vec<SupervisedChild> = config
         .services
         .iter()
