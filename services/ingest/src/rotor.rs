@@ -246,13 +246,34 @@ impl RotorInterpolator<'_> {
 /// `angle` wrapped to `[0, 2 pi)` as `f32`: wrapped in `f64` first, and a value that rounds
 /// up to `2 pi` in `f32` becomes 0.
 pub fn wrap_angle(angle: f64) -> f32 {
-    let wrapped = angle.rem_euclid(TAU) as f32;
+    let wrapped = rem_tau(angle) as f32;
     // Also maps -0.0 and NaN to +0.0.
     if wrapped > 0.0 && wrapped < core::f32::consts::TAU {
         wrapped
     } else {
         0.0
     }
+}
+
+/// `angle.rem_euclid(TAU)`, bit for bit, without the slow `fmod` for the usual
+/// non-negative angle: with the right quotient `k`, `angle - k TAU` is exactly
+/// representable (as `fmod`'s result always is), so one fused multiply-add gives it exactly.
+#[inline]
+fn rem_tau(angle: f64) -> f64 {
+    if !(0.0..1e15).contains(&angle) {
+        return angle.rem_euclid(TAU);
+    }
+    // Truncation is the floor here; the quotient may still be one off at a multiple.
+    let mut k = (angle / TAU) as u64 as f64;
+    let mut r = (-k).mul_add(TAU, angle);
+    if r < 0.0 {
+        k -= 1.0;
+        r = (-k).mul_add(TAU, angle);
+    } else if r >= TAU {
+        k += 1.0;
+        r = (-k).mul_add(TAU, angle);
+    }
+    r
 }
 
 #[cfg(test)]
@@ -484,6 +505,20 @@ mod tests {
     }
 
     proptest! {
+        #[test]
+        fn rem_tau_equals_rem_euclid_bit_for_bit(
+            turns in 0u64..200_000,
+            offset_ulps in -4i64..4,
+            fraction in 0.0f64..1.0,
+        ) {
+            // Near multiples of 2 pi, where the quotient is one off, and between them.
+            let at_multiple = turns as f64 * TAU;
+            let near = f64::from_bits((at_multiple.to_bits() as i64 + offset_ulps).max(0) as u64);
+            for angle in [near, at_multiple + fraction * TAU] {
+                prop_assert_eq!(rem_tau(angle).to_bits(), angle.rem_euclid(TAU).to_bits(), "{}", angle);
+            }
+        }
+
         #[test]
         fn wrapped_angles_are_in_range(angle in -1e6f64..1e6) {
             let wrapped = wrap_angle(angle);

@@ -33,6 +33,8 @@ fn push_and_build_allocate_nothing() {
         .num_threads(2)
         .build()
         .expect("two threads");
+    // Every thread of the pool has started (and made its own start-up allocations).
+    pool.broadcast(|_| ());
     pool.install(push_and_build_30_scans);
 }
 
