@@ -4,6 +4,8 @@ use std::time::Duration;
 use aeos_bench::transport::{run_hop_bench, run_hop_peer, HopBenchConfig, WakeMode};
 use clap::Subcommand;
 
+use crate::supervisor::CpuWakeLatency;
+
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
     /// One publish -> receive hop of a full 24k-point LidarScan between two processes:
@@ -23,6 +25,10 @@ pub enum BenchCommand {
         /// non-blocking receive (poll), or both, one after the other.
         #[arg(long, default_value = "both", value_parser = ["event", "poll", "both"])]
         wake: String,
+        /// Idle CPUs are held to at most this wake-up latency while the hops run, as the
+        /// supervisor holds them for the pipeline (PM QoS); negative: idle states left alone.
+        #[arg(long, default_value_t = 0, allow_negative_numbers = true)]
+        max_cpu_wake_latency_us: i64,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<std::path::PathBuf>,
@@ -108,6 +114,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             warmup,
             period_ms,
             wake,
+            max_cpu_wake_latency_us,
             json,
         } => {
             if !(period_ms > 0.0 && period_ms.is_finite()) {
@@ -129,7 +136,9 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
                     .stdin(Stdio::null())
                     .spawn()
             };
+            let wake_latency = CpuWakeLatency::request(max_cpu_wake_latency_us);
             let report = run_hop_bench(&config, &spawn_peer)?;
+            println!("{}", wake_latency.state().describe());
             println!("{}", report.to_markdown());
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)?;
