@@ -6,12 +6,9 @@
 //! [`SphericalPoints`]: crate::SphericalPoints
 //! [`project`]: crate::project
 
-use crate::pixel_points::PixelRowsMut;
 use crate::simd::multiversion;
 use crate::spherical::spherical_of;
-#[cfg(doc)]
-use crate::PixelPoints;
-use crate::{BodyFromWorld, Grid};
+use crate::{BodyFromWorld, Grid, PixelPoints};
 
 /// A pixel's key: the bits of its nearest point's squared range (high half) and that
 /// point's index in the pass (low half). Non-negative floats order as their bits, so the
@@ -108,23 +105,22 @@ fn prefetch(point: &[f32; 3]) {
 }
 
 multiversion! {
-    /// Sets every pixel of the rows `pixel_rows` to its nearest point in `keys` (of the
-    /// whole grid; indices into the concatenation of `halves`), moved to the body as in
-    /// [`bin_points`] (so with the same bits), and writes each pixel's range (0 where
-    /// empty) into `depth` (of these rows). Returns the pixels filled. The equivalent of
-    /// [`PixelPoints::fill_from_nearest`] and [`write_depth`](crate::write_depth).
+    /// Sets every pixel of `pixel_points` to its nearest point in `keys` (indices into the
+    /// concatenation of `halves`), moved to the body as in [`bin_points`] (so with the same
+    /// bits), and writes each pixel's range (0 where empty) into `depth`. Returns the
+    /// pixels filled. The equivalent of [`PixelPoints::fill_from_nearest`] and
+    /// [`write_depth`](crate::write_depth).
     pub(crate) fn write_nearest_points(
         keys: &[u64],
         halves: [&[[f32; 3]]; 2],
         body_from_world: &BodyFromWorld,
-        grid: Grid,
-        pixel_rows: &mut PixelRowsMut,
+        pixel_points: &mut PixelPoints,
         depth: &mut [f32],
     ) -> usize {
+        let grid = pixel_points.grid();
         let all_keys = keys;
-        let first_row = pixel_rows.first_row;
         assert_eq!(keys.len(), grid.pixel_count(), "keys buffer size");
-        assert_eq!(depth.len(), pixel_rows.rows * grid.width, "depth buffer size");
+        assert_eq!(depth.len(), grid.pixel_count(), "depth buffer size");
         let body_from_world = *body_from_world;
         // An empty pixel reads some point and drops it: the first, or a dummy.
         let dummy = [[0.0f32; 3]];
@@ -137,8 +133,8 @@ multiversion! {
         let any_point = 0;
         let mut gathered = [[0.0f32; 3]; GATHER];
         let mut filled = 0;
-        for v in first_row..first_row + pixel_rows.rows {
-            let [x, y, z, range] = pixel_rows.row_mut(v);
+        for v in 0..grid.height {
+            let [x, y, z, range] = pixel_points.row_mut(v);
             for start in (0..grid.width).step_by(GATHER) {
                 let end = (start + GATHER).min(grid.width);
                 let pixels = v * grid.width + start..v * grid.width + end;
@@ -166,7 +162,7 @@ multiversion! {
                     .zip(&mut y[start..end])
                     .zip(&mut z[start..end])
                     .zip(&mut range[start..end])
-                    .zip(&mut depth[pixels.start - first_row * grid.width..pixels.end - first_row * grid.width]);
+                    .zip(&mut depth[pixels]);
                 for ((&point, &key), ((((x, y), z), range), depth)) in
                     gathered.iter().zip(keys).zip(outputs)
                 {
@@ -183,7 +179,7 @@ multiversion! {
                     filled += usize::from(r > 0.0);
                 }
             }
-            pixel_rows.wrap_row(v);
+            pixel_points.wrap_row(v);
         }
         filled
     }

@@ -124,39 +124,14 @@ impl PanoramaBuilder {
 
         // The nearest point of each high-resolution pixel, in the body frame: the same
         // transform of the same world point as in the pass, so the same bits.
-        // Rows are independent: the two halves on two rayon threads.
-        let grid = Grid::HI;
-        let middle = grid.height / 2;
-        let [mut top, mut bottom] = self.pixel_points_hi.split_rows_mut(middle);
-        let (depth_top, depth_bottom) = out.depth_hi.split_at_mut(middle * grid.width);
-        let keys_hi = &self.keys_hi;
-        let (filled_top, filled_bottom) = rayon::join(
-            || {
-                let ring = [older, newer];
-                write_nearest_points(
-                    isa,
-                    keys_hi,
-                    ring,
-                    &body_from_world,
-                    grid,
-                    &mut top,
-                    depth_top,
-                )
-            },
-            || {
-                let ring = [older, newer];
-                write_nearest_points(
-                    isa,
-                    keys_hi,
-                    ring,
-                    &body_from_world,
-                    grid,
-                    &mut bottom,
-                    depth_bottom,
-                )
-            },
+        let pixels_filled_hi = write_nearest_points(
+            self.isa,
+            &self.keys_hi,
+            [older, newer],
+            &body_from_world,
+            &mut self.pixel_points_hi,
+            &mut out.depth_hi,
         );
-        let pixels_filled_hi = filled_top + filled_bottom;
         let normals_filled = estimate_normals(
             &self.pixel_points_hi,
             self.config.normal_max_relative_jump,

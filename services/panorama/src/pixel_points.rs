@@ -17,46 +17,6 @@ pub struct PixelPoints {
     range: Vec<f32>,
 }
 
-/// Rows `first_row..first_row + rows` of a [`PixelPoints`] with their border columns, to be
-/// written apart from the other rows (on another thread).
-#[derive(Debug)]
-pub(crate) struct PixelRowsMut<'a> {
-    pub first_row: usize,
-    pub rows: usize,
-    width: usize,
-    stride: usize,
-    x: &'a mut [f32],
-    y: &'a mut [f32],
-    z: &'a mut [f32],
-    range: &'a mut [f32],
-}
-
-impl PixelRowsMut<'_> {
-    /// Row v's (in `first_row..first_row + rows`) x, y, z and range, `width` values each;
-    /// then [`wrap_row`](Self::wrap_row) sets its border.
-    #[inline(always)]
-    pub(crate) fn row_mut(&mut self, v: usize) -> [&mut [f32]; 4] {
-        let start = (v - self.first_row) * self.stride + 1;
-        let end = start + self.width;
-        [
-            &mut self.x[start..end],
-            &mut self.y[start..end],
-            &mut self.z[start..end],
-            &mut self.range[start..end],
-        ]
-    }
-
-    /// Copies row v's last column before its first and its first after its last.
-    #[inline(always)]
-    pub(crate) fn wrap_row(&mut self, v: usize) {
-        let (row, width) = ((v - self.first_row) * self.stride + 1, self.width);
-        for values in [&mut *self.x, &mut *self.y, &mut *self.z, &mut *self.range] {
-            values[row - 1] = values[row + width - 1];
-            values[row + width] = values[row];
-        }
-    }
-}
-
 /// One row of [`PixelPoints`], shifted by a neighbour's offset.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct PixelRow<'a> {
@@ -132,6 +92,20 @@ impl PixelPoints {
         Ok(self.fill(|pixel| nearest[pixel].point()))
     }
 
+    /// Row v's (in `0..height`) x, y, z and range, `width` values each, to be written;
+    /// then [`wrap_row`](Self::wrap_row) sets its border.
+    #[inline(always)]
+    pub(crate) fn row_mut(&mut self, v: usize) -> [&mut [f32]; 4] {
+        let start = self.offset(0, v);
+        let end = start + self.grid.width;
+        [
+            &mut self.x[start..end],
+            &mut self.y[start..end],
+            &mut self.z[start..end],
+            &mut self.range[start..end],
+        ]
+    }
+
     /// Copies row v's last column before its first and its first after its last.
     #[inline(always)]
     pub(crate) fn wrap_row(&mut self, v: usize) {
@@ -140,41 +114,6 @@ impl PixelPoints {
             values[row - 1] = values[row + width - 1];
             values[row + width] = values[row];
         }
-    }
-
-    /// Rows `0..at` and `at..height` (with their border columns), apart.
-    pub(crate) fn split_rows_mut(&mut self, at: usize) -> [PixelRowsMut<'_>; 2] {
-        let at = at.min(self.grid.height);
-        let (stride, width, height) = (self.stride, self.grid.width, self.grid.height);
-        // Storage rows: the empty one above, rows 0..height, the empty one below.
-        let [x, y, z, range] =
-            [&mut self.x, &mut self.y, &mut self.z, &mut self.range].map(|values| {
-                let (_, rows) = values.split_at_mut(stride);
-                let (rows, _) = rows.split_at_mut(height * stride);
-                rows.split_at_mut(at * stride)
-            });
-        [
-            PixelRowsMut {
-                first_row: 0,
-                rows: at,
-                width,
-                stride,
-                x: x.0,
-                y: y.0,
-                z: z.0,
-                range: range.0,
-            },
-            PixelRowsMut {
-                first_row: at,
-                rows: height - at,
-                width,
-                stride,
-                x: x.1,
-                y: y.1,
-                z: z.1,
-                range: range.1,
-            },
-        ]
     }
 
     /// Row v (which may be -1 or `height`, the empty border rows), shifted by `du` columns

@@ -63,17 +63,6 @@ pub struct PixelCounts {
 }
 
 impl PixelCounts {
-    /// Both counts together.
-    pub fn plus(&self, other: &PixelCounts) -> PixelCounts {
-        PixelCounts {
-            constraints: self.constraints + other.constraints,
-            empty: self.empty + other.empty,
-            without_normal: self.without_normal + other.without_normal,
-            invalid: self.invalid + other.invalid,
-            out_of_range: self.out_of_range + other.out_of_range,
-        }
-    }
-
     #[inline]
     pub fn count(&mut self, sample: &PixelSample) {
         match sample {

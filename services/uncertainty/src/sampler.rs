@@ -16,7 +16,7 @@ use crate::fov::SensorFov;
 use crate::grid::{shift_in_columns, wrap_angle, PixelDirections};
 use crate::information::{unpack, CHANNELS, COUNT};
 use crate::inverse_trace::trace_of_inverse;
-use crate::mask::{ColumnRun, SeenMask};
+use crate::mask::SeenMask;
 use crate::pixel::PixelCounts;
 use crate::prefix::RowPrefixSum;
 use crate::prior::{rotation_of, PriorInformation};
@@ -47,49 +47,6 @@ impl SampleStats {
     }
 }
 
-/// The packed information of some of the seen rows, per sample angle.
-#[derive(Debug, Clone)]
-struct RowsAccumulation {
-    prefix: RowPrefixSum,
-    information: Vec<[f64; CHANNELS]>,
-    pixels: PixelCounts,
-}
-
-impl RowsAccumulation {
-    fn new() -> Self {
-        Self {
-            prefix: RowPrefixSum::new(),
-            information: vec![[0.0; CHANNELS]; UNCERTAINTY_MAX_SAMPLES],
-            pixels: PixelCounts::default(),
-        }
-    }
-
-    /// Starts over with `rows` of the mask: each sample angle (column shift) gets their
-    /// information.
-    fn accumulate<'a>(
-        &mut self,
-        rows: impl Iterator<Item = (usize, &'a [ColumnRun])>,
-        panorama: &Panorama,
-        directions: &PixelDirections,
-        fov: &SensorFov,
-        shifts: &[usize],
-    ) {
-        for packed in &mut self.information[..shifts.len()] {
-            *packed = [0.0; CHANNELS];
-        }
-        self.pixels = PixelCounts::default();
-        for (v, runs) in rows {
-            self.prefix
-                .fill(panorama, v, directions, fov, &mut self.pixels);
-            for (packed, &shift) in self.information.iter_mut().zip(shifts) {
-                for &run in runs {
-                    self.prefix.add_run(run, shift, packed);
-                }
-            }
-        }
-    }
-}
-
 /// Samples `U(theta)` over rotor angles for one sensor; owns all scratch memory.
 #[derive(Debug, Clone)]
 pub struct UncertaintySampler {
@@ -97,11 +54,11 @@ pub struct UncertaintySampler {
     config: UncertaintyConfig,
     directions: PixelDirections,
     mask: SeenMask,
+    prefix: RowPrefixSum,
     /// Column shift of each sample of the current call.
     shifts: Vec<usize>,
-    /// The first and second half of the seen rows, accumulated on two rayon threads; the
-    /// first then holds the packed unweighted `Lambda` of each sample of the last call.
-    halves: [RowsAccumulation; 2],
+    /// Packed unweighted `Lambda` of each sample of the last call.
+    information: Vec<[f64; CHANNELS]>,
     /// The views taken, when `view_memory_s` > 0.
     memory: Option<ViewMemory>,
 }
@@ -119,8 +76,9 @@ impl UncertaintySampler {
         Ok(Self {
             fov,
             config,
+            prefix: RowPrefixSum::new(),
             shifts: Vec::with_capacity(UNCERTAINTY_MAX_SAMPLES),
-            halves: [RowsAccumulation::new(), RowsAccumulation::new()],
+            information: vec![[0.0; CHANNELS]; UNCERTAINTY_MAX_SAMPLES],
             memory: (config.view_memory_s > 0.0).then(|| ViewMemory::new(config.view_memory_s)),
             directions,
             mask,
@@ -158,19 +116,17 @@ impl UncertaintySampler {
         self.shifts.extend(
             (0..len).map(|s| shift_in_columns(theta0 + s as f64 * self.config.delta_theta)),
         );
-        let rows = self.mask.rows();
-        let middle = rows.len() / 2;
-        let [first, second] = &mut self.halves;
-        let (mask, directions, fov, shifts) =
-            (&self.mask, &self.directions, &self.fov, &self.shifts);
-        rayon::join(
-            || first.accumulate(mask.rows().take(middle), panorama, directions, fov, shifts),
-            || second.accumulate(mask.rows().skip(middle), panorama, directions, fov, shifts),
-        );
-        let pixels = first.pixels.plus(&second.pixels);
-        for (packed, other) in first.information[..len].iter_mut().zip(&second.information) {
-            for (value, o) in packed.iter_mut().zip(other) {
-                *value += o;
+        for packed in &mut self.information[..len] {
+            *packed = [0.0; CHANNELS];
+        }
+        let mut pixels = PixelCounts::default();
+        for (v, runs) in self.mask.rows() {
+            self.prefix
+                .fill(panorama, v, &self.directions, &self.fov, &mut pixels);
+            for (packed, &shift) in self.information.iter_mut().zip(&self.shifts) {
+                for &run in runs {
+                    self.prefix.add_run(run, shift, packed);
+                }
             }
         }
 
@@ -196,7 +152,7 @@ impl UncertaintySampler {
             fewest_constraints: u32::MAX,
             ..SampleStats::default()
         };
-        for (s, packed) in self.halves[0].information[..len].iter().enumerate() {
+        for (s, packed) in self.information[..len].iter().enumerate() {
             let constraints = packed[COUNT].round() as u32;
             stats.fewest_constraints = stats.fewest_constraints.min(constraints);
             stats.most_constraints = stats.most_constraints.max(constraints);
@@ -215,7 +171,7 @@ impl UncertaintySampler {
         profile.values[len..].fill(0.0);
         if let (Some(memory), Some(rotation)) = (&mut self.memory, &world_from_body) {
             // Sample 0 is the angle the rotor is at: the view being taken.
-            memory.remember(&(unpack(&self.halves[0].information[0]) * weight), rotation);
+            memory.remember(&(unpack(&self.information[0]) * weight), rotation);
         }
         profile.trace = panorama.trace;
         profile.time_ns = panorama.time_ns;
@@ -240,7 +196,7 @@ impl UncertaintySampler {
 
     /// The unweighted `Lambda` the last [`sample`](Self::sample) found at sample `s`.
     pub fn information_at(&self, s: usize) -> Option<Matrix6<f64>> {
-        (s < self.config.samples as usize).then(|| unpack(&self.halves[0].information[s]))
+        (s < self.config.samples as usize).then(|| unpack(&self.information[s]))
     }
 
     /// The unweighted `Lambda(theta)` by brute force over all pixels (exact per-pixel field
