@@ -121,9 +121,10 @@ impl Lio {
             deskewed: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             deskewed_tail: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             thinned: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
+            // thin_in_two gives each half at most half the scan (rounded up).
             thinning: [
-                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS),
-                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS),
+                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS.div_ceil(2)),
+                Thinning::with_capacity(aeos_types::SCAN_MAX_POINTS.div_ceil(2)),
             ],
             world: Vec::with_capacity(aeos_types::SCAN_MAX_POINTS),
             map_pending: None,
@@ -387,10 +388,11 @@ impl Thinning {
 }
 
 /// A set of Morton keys for one scan's voxels: open addressing in a table twice the
-/// scan's size (it stays in cache), cleared per scan.
+/// scan's size (it stays in cache), cleared per scan by emptying the slots it filled.
 struct CellSet {
     slots: Vec<u64>,
     shift: u32,
+    filled: Vec<u32>,
 }
 
 impl CellSet {
@@ -402,11 +404,15 @@ impl CellSet {
         Self {
             slots: vec![Self::EMPTY; slots],
             shift: 64 - slots.trailing_zeros(),
+            filled: Vec::with_capacity(slots / 2),
         }
     }
 
     fn clear(&mut self) {
-        self.slots.fill(Self::EMPTY);
+        for &i in &self.filled {
+            self.slots[i as usize] = Self::EMPTY;
+        }
+        self.filled.clear();
     }
 
     /// Whether `key` was new. Holds up to half its slots; past that a key is taken as new.
@@ -418,6 +424,8 @@ impl CellSet {
             match self.slots[i] {
                 Self::EMPTY => {
                     self.slots[i] = key;
+                    // At most half the slots fill, so this never grows.
+                    self.filled.push(i as u32);
                     return true;
                 }
                 k if k == key => return false,
