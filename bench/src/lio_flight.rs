@@ -89,11 +89,13 @@ pub fn fly_lockstep(
             ingest.push_packet(packet).map_err(|e| e.to_string())?;
             while ingest.take_scan(&mut scan) {
                 let started = std::time::Instant::now();
-                let cpu_started = thread_cpu_ns();
+                // The odometry splits its loops over rayon threads: the process's CPU
+                // time counts them all (nothing else runs during the scan).
+                let cpu_started = process_cpu_ns();
                 let result = lio.process_scan(&scan);
                 flight
                     .scan_cpu_ms
-                    .push((thread_cpu_ns() - cpu_started) as f64 * 1e-6);
+                    .push((process_cpu_ns() - cpu_started) as f64 * 1e-6);
                 flight
                     .scan_times_ms
                     .push(started.elapsed().as_secs_f64() * 1e3);
@@ -143,14 +145,14 @@ pub fn fly_lockstep(
     Ok(flight)
 }
 
-/// CPU time consumed by the calling thread, ns.
-pub fn thread_cpu_ns() -> u64 {
+/// CPU time consumed by all threads of this process, ns.
+pub fn process_cpu_ns() -> u64 {
     let mut now = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
     // SAFETY: a valid clock id and a valid out-pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut now) };
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut now) };
     if rc != 0 {
         return 0;
     }

@@ -43,7 +43,8 @@ pub enum BenchCommand {
     },
     /// Odometry accuracy and speed: simulator, ingest and LIO in lockstep over every scene;
     /// APE (SE(3)-aligned) against the truth, drift in % of distance, and the time of each
-    /// `process_scan` (one thread; the simulator runs between scans, not during).
+    /// `process_scan` (wall and process CPU time, both of its rayon threads; the simulator runs
+    /// between scans, not during).
     LioAccuracy {
         /// Scenes to fly, comma-separated (default: all eight).
         #[arg(long, value_delimiter = ',')]
