@@ -39,9 +39,6 @@ pub struct PanoramaBuilder {
     isa: Isa,
     keys_hi: Vec<u64>,
     keys_lo: Vec<u64>,
-    /// The keys of the second half of the points, binned on the other thread.
-    second_keys_hi: Vec<u64>,
-    second_keys_lo: Vec<u64>,
     pixel_points_hi: PixelPoints,
 }
 
@@ -52,8 +49,6 @@ impl PanoramaBuilder {
             isa: Isa::detect(),
             keys_hi: vec![EMPTY_KEY; Grid::HI.pixel_count()],
             keys_lo: vec![EMPTY_KEY; Grid::LO.pixel_count()],
-            second_keys_hi: vec![EMPTY_KEY; Grid::HI.pixel_count()],
-            second_keys_lo: vec![EMPTY_KEY; Grid::LO.pixel_count()],
             pixel_points_hi: PixelPoints::new(Grid::HI),
             local_map,
             config,
@@ -90,37 +85,20 @@ impl PanoramaBuilder {
         let (older, newer) = self.local_map.points_in_world();
         // `max_points` is at most MAX_POINTS_MAX, so every index fits the key's low half.
         let first_newer = u32::try_from(older.len()).expect("local map within MAX_POINTS_MAX");
-        let isa = self.isa;
-        let bin_all = |segments, keys_hi: &mut [u64], keys_lo: &mut [u64]| {
-            bin_segments(
-                isa,
-                segments,
+        self.keys_hi.fill(EMPTY_KEY);
+        self.keys_lo.fill(EMPTY_KEY);
+        let mut points_used = 0;
+        for (points, first_index) in [(older, 0), (newer, first_newer)] {
+            points_used += bin_points(
+                self.isa,
+                points,
+                first_index,
                 &body_from_world,
                 min_range_sq,
-                keys_hi,
-                keys_lo,
-            )
-        };
-        let total = older.len() + newer.len();
-        let points_used = if total < PARALLEL_BINNING_POINTS {
-            bin_all(
-                [(older, 0), (newer, first_newer)],
                 &mut self.keys_hi,
                 &mut self.keys_lo,
-            )
-        } else {
-            // Each half of the points into its own keys on its own rayon thread, then the
-            // smaller key of each pixel: a key names its point, so the order of the halves
-            // does not matter.
-            let (first, second) = split_ring(older, newer, total / 2);
-            let (used_first, used_second) = rayon::join(
-                || bin_all(first, &mut self.keys_hi, &mut self.keys_lo),
-                || bin_all(second, &mut self.second_keys_hi, &mut self.second_keys_lo),
             );
-            keep_smaller_keys(&mut self.keys_hi, &self.second_keys_hi);
-            keep_smaller_keys(&mut self.keys_lo, &self.second_keys_lo);
-            used_first + used_second
-        };
+        }
 
         // The nearest point of each high-resolution pixel, in the body frame: the same
         // transform of the same world point as in the pass, so the same bits.
@@ -151,69 +129,6 @@ impl PanoramaBuilder {
         };
         tracing::trace!(?stats, time_ns, "panorama built");
         Ok(stats)
-    }
-}
-
-/// Bins each (points, index of the first) run into freshly emptied keys; returns the
-/// points binned.
-fn bin_segments(
-    isa: Isa,
-    segments: [(&[[f32; 3]], u32); 2],
-    body_from_world: &BodyFromWorld,
-    min_range_sq: f32,
-    keys_hi: &mut [u64],
-    keys_lo: &mut [u64],
-) -> usize {
-    keys_hi.fill(EMPTY_KEY);
-    keys_lo.fill(EMPTY_KEY);
-    segments
-        .into_iter()
-        .map(|(points, first_index)| {
-            bin_points(
-                isa,
-                points,
-                first_index,
-                body_from_world,
-                min_range_sq,
-                keys_hi,
-                keys_lo,
-            )
-        })
-        .sum()
-}
-
-/// Below this many local-map points the binning runs on one thread.
-const PARALLEL_BINNING_POINTS: usize = 16_384;
-
-/// The ring's points (its older then newer slice, indices from 0) cut at index `at` into
-/// two runs of (slice, index of its first point) each.
-#[allow(clippy::type_complexity)]
-fn split_ring<'a>(
-    older: &'a [[f32; 3]],
-    newer: &'a [[f32; 3]],
-    at: usize,
-) -> ([(&'a [[f32; 3]], u32); 2], [(&'a [[f32; 3]], u32); 2]) {
-    let index = |i: usize| u32::try_from(i).expect("local map within MAX_POINTS_MAX");
-    let first_newer = older.len();
-    if at <= first_newer {
-        let (a, b) = older.split_at(at);
-        (
-            [(a, 0), (&[], 0)],
-            [(b, index(at)), (newer, index(first_newer))],
-        )
-    } else {
-        let (a, b) = newer.split_at(at - first_newer);
-        (
-            [(older, 0), (a, index(first_newer))],
-            [(b, index(at)), (&[], 0)],
-        )
-    }
-}
-
-/// `keys[i] = min(keys[i], other[i])`.
-fn keep_smaller_keys(keys: &mut [u64], other: &[u64]) {
-    for (key, &o) in keys.iter_mut().zip(other) {
-        *key = (*key).min(o);
     }
 }
 

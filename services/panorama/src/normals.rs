@@ -31,38 +31,25 @@ pub fn estimate_normals(
             actual: normals.len(),
         });
     }
-    let isa = Isa::detect();
-    // Rows are independent: the two halves on two rayon threads.
-    let (top, bottom) = normals.split_at_mut(grid.height / 2 * grid.width);
-    let bottom_first_row = grid.height / 2;
-    let (top_filled, bottom_filled) = rayon::join(
-        || normals_of_rows(isa, pixel_points, max_relative_jump, 0, top),
-        || {
-            normals_of_rows(
-                isa,
-                pixel_points,
-                max_relative_jump,
-                bottom_first_row,
-                bottom,
-            )
-        },
-    );
-    Ok(top_filled + bottom_filled)
+    Ok(normals_of_rows(
+        Isa::detect(),
+        pixel_points,
+        max_relative_jump,
+        normals,
+    ))
 }
 
 multiversion! {
-    /// The normals of the rows from `first_row` on, as many as `normals` holds; returns
-    /// the normals filled.
+    /// Every row's normals; returns the normals filled.
     fn normals_of_rows(
         pixel_points: &PixelPoints,
         max_relative_jump: f32,
-        first_row: usize,
         normals: &mut [[f32; 3]],
     ) -> usize {
         let width = pixel_points.grid().width;
         let mut filled = 0;
         for (v, out) in normals.chunks_exact_mut(width).enumerate() {
-            let v = (first_row + v) as isize;
+            let v = v as isize;
             filled += normals_of_row(
                 [
                     pixel_points.row(v, 0),
@@ -375,7 +362,7 @@ mod tests {
             assert!(expected_filled > grid.pixel_count() / 4, "{grid:?}");
             for isa in Isa::all_available() {
                 let mut normals = vec![[7.0; 3]; grid.pixel_count()];
-                let filled = normals_of_rows(isa, &pixels, 0.1, 0, &mut normals);
+                let filled = normals_of_rows(isa, &pixels, 0.1, &mut normals);
                 assert_eq!(filled, expected_filled, "{isa:?} {grid:?}");
                 let bits =
                     |n: &[[f32; 3]]| n.iter().map(|c| c.map(f32::to_bits)).collect::<Vec<_>>();
