@@ -31,6 +31,20 @@ pub struct UncertaintyConfig {
     /// added to every angle's, so that U rates an angle by what it adds to the last views.
     /// 0 turns it off. Default 0.3 s (three frames).
     pub view_memory_s: f64,
+    /// Information an empty pixel not looked at within `unexplored_after_s` is given, as
+    /// a fraction of a surface facing the sensor along the pixel ([`crate::ViewCoverage`]):
+    /// U then rates a direction whose points the local map has forgotten, or never had, as
+    /// what it probably holds, not as nothing. 0 turns it off (the default). With a
+    /// narrow field of view, which holds still on the one stretch of wall it knows, 1.0
+    /// makes it look around (README, closed loop).
+    pub unexplored_weight: f64,
+    /// Seconds after which a pixel looked at counts as unexplored again (default 10, the
+    /// panorama's local map window: by then its points have left the map).
+    pub unexplored_after_s: f64,
+    /// Half-width k in pixels of the window the panorama's normals are averaged over
+    /// before use, `(2k + 1)^2` pixels ([`crate::smoothing`]); 0 uses them as they are.
+    /// Default 2 (5 x 5 pixels, 5 deg).
+    pub normal_smoothing_px: u32,
 }
 
 impl Default for UncertaintyConfig {
@@ -41,6 +55,9 @@ impl Default for UncertaintyConfig {
             residual_sigma: 0.03,
             regularisation: 1.0,
             view_memory_s: 0.3,
+            unexplored_weight: 0.0,
+            unexplored_after_s: 10.0,
+            normal_smoothing_px: 2,
         }
     }
 }
@@ -71,6 +88,23 @@ impl UncertaintyConfig {
         }
         if !(self.view_memory_s.is_finite() && self.view_memory_s >= 0.0) {
             return Err(UncertaintyError::InvalidViewMemory(self.view_memory_s));
+        }
+        if self.normal_smoothing_px > 16 {
+            return Err(UncertaintyError::InvalidNormalSmoothing(
+                self.normal_smoothing_px,
+            ));
+        }
+        if !(self.unexplored_weight.is_finite() && self.unexplored_weight >= 0.0) {
+            return Err(UncertaintyError::InvalidUnexplored {
+                field: "unexplored_weight",
+                value: self.unexplored_weight,
+            });
+        }
+        if !(self.unexplored_after_s.is_finite() && self.unexplored_after_s > 0.0) {
+            return Err(UncertaintyError::InvalidUnexplored {
+                field: "unexplored_after_s",
+                value: self.unexplored_after_s,
+            });
         }
         Ok(())
     }

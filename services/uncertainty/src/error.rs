@@ -20,6 +20,10 @@ pub enum UncertaintyError {
     NonFiniteRotorAngle(f64),
     #[error("config view_memory_s = {0} s: must be finite and >= 0")]
     InvalidViewMemory(f64),
+    #[error("config {field} = {value}: unexplored_weight must be finite and >= 0, unexplored_after_s finite and > 0")]
+    InvalidUnexplored { field: &'static str, value: f64 },
+    #[error("config normal_smoothing_px = {0}: at most 16")]
+    InvalidNormalSmoothing(u32),
     #[error("odometry prior: {0}")]
     InvalidPrior(&'static str),
     #[error("panorama pose: {0}")]

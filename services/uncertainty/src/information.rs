@@ -70,6 +70,19 @@ pub fn add_outer_product(jacobian: &[f64; 6], packed: &mut [f64; CHANNELS]) {
     }
 }
 
+/// Adds `weight d d^T` to the translation block, not to the count: the information of an
+/// assumed surface facing the sensor along unit direction `d`.
+#[inline(always)]
+pub fn add_translation_information(d: DVec3, weight: f64, packed: &mut [f64; CHANNELS]) {
+    let w = d * weight;
+    packed[15] += w.x * d.x;
+    packed[16] += w.x * d.y;
+    packed[17] += w.x * d.z;
+    packed[18] += w.y * d.y;
+    packed[19] += w.y * d.z;
+    packed[20] += w.z * d.z;
+}
+
 /// The symmetric matrix of a packed accumulator (the count is dropped).
 pub fn unpack(packed: &[f64; CHANNELS]) -> Matrix6<f64> {
     let mut matrix = Matrix6::zeros();
@@ -106,6 +119,18 @@ mod tests {
         let j = Vector6::from_column_slice(&jacobian);
         assert!((unpack(&packed) - 2.0 * j * j.transpose()).norm() < 1e-12);
         assert_eq!(packed[COUNT], 2.0);
+    }
+
+    #[test]
+    fn translation_information_is_the_facing_surface_outer_product() {
+        let d = DVec3::new(0.3, -0.5, 0.8).normalize();
+        let mut packed = [0.0; CHANNELS];
+        add_translation_information(d, 0.25, &mut packed);
+        let mut facing = [0.0; CHANNELS];
+        add_outer_product(&point_to_plane_jacobian(d * 4.0, -d), &mut facing);
+        let expected = unpack(&facing) * 0.25;
+        assert!((unpack(&packed) - expected).norm() < 1e-12);
+        assert_eq!(packed[COUNT], 0.0);
     }
 
     #[test]

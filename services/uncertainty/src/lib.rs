@@ -15,11 +15,17 @@
 //! prefix-sum differences per row. [`UncertaintySampler::lambda_at`] is the brute-force
 //! reference. The LiDAR's few-centimetre mounting offsets are ignored (see [`fov`]).
 //!
+//! The panorama's normals are averaged over a few pixels first ([`smoothing`]): their
+//! noise would otherwise add up to information no surface gives. Optionally, empty pixels
+//! not looked at lately count as a surface facing the sensor ([`coverage`]), so that a
+//! direction the local map has forgotten is not rated as useless.
+//!
 //! Bad pixels (NaN or infinite range or normal) are skipped and counted in
 //! [`SampleStats`]; they never reach U. An angle that sees nothing gets the finite
 //! regularisation bound, and the stats say so.
 
 pub mod config;
+pub mod coverage;
 pub mod error;
 pub mod fov;
 pub mod grid;
@@ -31,9 +37,11 @@ pub mod prefix;
 pub mod prior;
 pub mod reference;
 pub mod sampler;
+pub mod smoothing;
 pub mod view_memory;
 
 pub use config::UncertaintyConfig;
+pub use coverage::ViewCoverage;
 pub use error::UncertaintyError;
 pub use fov::{FovShape, SensorFov};
 pub use pixel::PixelCounts;

@@ -60,6 +60,9 @@ pub struct PixelCounts {
     /// NaN or infinite values (skipped, never propagated).
     pub invalid: u32,
     pub out_of_range: u32,
+    /// Empty pixels not looked at lately, which got the unexplored information (a subset
+    /// of `empty`).
+    pub unexplored: u32,
 }
 
 impl PixelCounts {

@@ -7,9 +7,12 @@
 
 use aeos_types::Panorama;
 
+use crate::coverage::{is_stale, Unexplored};
 use crate::fov::SensorFov;
 use crate::grid::{PixelDirections, WIDTH};
-use crate::information::{add_outer_product, point_to_plane_jacobian, CHANNELS};
+use crate::information::{
+    add_outer_product, add_translation_information, point_to_plane_jacobian, CHANNELS,
+};
 use crate::mask::ColumnRun;
 use crate::pixel::{classify_pixel, PixelCounts, PixelSample};
 
@@ -26,34 +29,50 @@ impl RowPrefixSum {
         }
     }
 
-    /// Fills the sum from row `v` of `panorama` and counts its pixels into `counts`.
+    /// Fills the sum from row `v` of `panorama`, with `normals` (that row's, smoothed or
+    /// not), and counts its pixels into `counts`; with
+    /// `unexplored` (row `v`'s view times), its empty pixels not looked at lately get the
+    /// information of a surface facing the sensor.
     pub fn fill(
         &mut self,
         panorama: &Panorama,
         v: usize,
+        normals: &[[f32; 3]],
         directions: &PixelDirections,
         fov: &SensorFov,
+        unexplored: Option<Unexplored<'_>>,
         counts: &mut PixelCounts,
     ) {
         let mut running = [0.0; CHANNELS];
         copy_channels(&running, &mut self.sums[0]);
         for u in 0..WIDTH {
             let pixel = v * WIDTH + u;
+            let direction = directions.direction_in_body(u, v);
             let sample = classify_pixel(
                 panorama.depth_hi[pixel],
-                panorama.normal_hi[pixel],
-                directions.direction_in_body(u, v),
+                normals[u],
+                direction,
                 fov.min_range,
                 fov.max_range,
             );
             counts.count(&sample);
-            if let PixelSample::Constraint {
-                point_in_body,
-                normal_in_body,
-            } = sample
-            {
-                let jacobian = point_to_plane_jacobian(point_in_body, normal_in_body);
-                add_outer_product(&jacobian, &mut running);
+            match sample {
+                PixelSample::Constraint {
+                    point_in_body,
+                    normal_in_body,
+                } => {
+                    let jacobian = point_to_plane_jacobian(point_in_body, normal_in_body);
+                    add_outer_product(&jacobian, &mut running);
+                }
+                PixelSample::Empty => {
+                    if let Some(unexplored) = &unexplored {
+                        if is_stale(unexplored.last_viewed_ns[u], unexplored.stale_before_ns) {
+                            add_translation_information(direction, unexplored.weight, &mut running);
+                            counts.unexplored += 1;
+                        }
+                    }
+                }
+                _ => {}
             }
             copy_channels(&running, &mut self.sums[u + 1]);
         }

@@ -11,6 +11,7 @@ use nalgebra::Matrix6;
 use tracing::{debug, warn};
 
 use crate::config::UncertaintyConfig;
+use crate::coverage::{Unexplored, ViewCoverage};
 use crate::error::UncertaintyError;
 use crate::fov::SensorFov;
 use crate::grid::{shift_in_columns, wrap_angle, PixelDirections};
@@ -21,7 +22,16 @@ use crate::pixel::PixelCounts;
 use crate::prefix::RowPrefixSum;
 use crate::prior::{rotation_of, PriorInformation};
 use crate::reference;
+use crate::smoothing::SmoothedNormals;
 use crate::view_memory::ViewMemory;
+
+/// The first row of `mask` and one past its last (0, 0 when it is empty).
+fn mask_rows(mask: &SeenMask) -> (usize, usize) {
+    let mut rows = mask.rows().map(|(v, _)| v);
+    let first = rows.next().unwrap_or(0);
+    let last = rows.last().unwrap_or(first);
+    (first, if mask.row_count() == 0 { 0 } else { last + 1 })
+}
 
 /// What one [`UncertaintySampler::sample`] call found.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
@@ -61,6 +71,11 @@ pub struct UncertaintySampler {
     information: Vec<[f64; CHANNELS]>,
     /// The views taken, when `view_memory_s` > 0.
     memory: Option<ViewMemory>,
+    /// Which pixels were looked at lately, when `unexplored_weight` > 0.
+    coverage: Option<ViewCoverage>,
+    normals: SmoothedNormals,
+    /// The first and one past the last row of the mask.
+    mask_rows: (usize, usize),
 }
 
 impl UncertaintySampler {
@@ -80,6 +95,9 @@ impl UncertaintySampler {
             shifts: Vec::with_capacity(UNCERTAINTY_MAX_SAMPLES),
             information: vec![[0.0; CHANNELS]; UNCERTAINTY_MAX_SAMPLES],
             memory: (config.view_memory_s > 0.0).then(|| ViewMemory::new(config.view_memory_s)),
+            coverage: (config.unexplored_weight > 0.0).then(ViewCoverage::new),
+            normals: SmoothedNormals::new(config.normal_smoothing_px as usize),
+            mask_rows: mask_rows(&mask),
             directions,
             mask,
         })
@@ -119,10 +137,29 @@ impl UncertaintySampler {
         for packed in &mut self.information[..len] {
             *packed = [0.0; CHANNELS];
         }
+        if let Some(coverage) = &mut self.coverage {
+            coverage.mark(&self.mask, theta0, panorama.time_ns);
+        }
+        let stale_before_ns = panorama
+            .time_ns
+            .saturating_sub((self.config.unexplored_after_s * 1e9) as u64);
+        self.normals.update(panorama, self.mask_rows);
         let mut pixels = PixelCounts::default();
         for (v, runs) in self.mask.rows() {
-            self.prefix
-                .fill(panorama, v, &self.directions, &self.fov, &mut pixels);
+            let unexplored = self.coverage.as_ref().map(|coverage| Unexplored {
+                last_viewed_ns: coverage.row(v),
+                stale_before_ns,
+                weight: self.config.unexplored_weight,
+            });
+            self.prefix.fill(
+                panorama,
+                v,
+                self.normals.row(v),
+                &self.directions,
+                &self.fov,
+                unexplored,
+                &mut pixels,
+            );
             for (packed, &shift) in self.information.iter_mut().zip(&self.shifts) {
                 for &run in runs {
                     self.prefix.add_run(run, shift, packed);
@@ -187,6 +224,11 @@ impl UncertaintySampler {
         }
         debug!(?stats, "uncertainty profile");
         Ok(stats)
+    }
+
+    /// Which pixels were looked at lately, when `unexplored_weight` > 0.
+    pub fn coverage(&self) -> Option<&ViewCoverage> {
+        self.coverage.as_ref()
     }
 
     /// The remembered views' information, when `view_memory_s` > 0.

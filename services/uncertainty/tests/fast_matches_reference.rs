@@ -24,6 +24,8 @@ fn sampler(fov: SensorFov, degrees_step: u32, samples: u32) -> UncertaintySample
     let config = UncertaintyConfig {
         delta_theta: (degrees_step as f64).to_radians(),
         samples,
+        // The reference takes each pixel's own normal.
+        normal_smoothing_px: 0,
         ..UncertaintyConfig::default()
     };
     UncertaintySampler::new(fov, config).unwrap()
