@@ -41,9 +41,14 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
     let bar = indicatif::ProgressBar::new(flights as u64);
     let mut cells = vec![vec![Cell::default(); policies.len()]; kinds.len()];
     let mut summaries: Vec<(u64, FlightSummary)> = Vec::with_capacity(flights);
+    // A (seed, scene) counts only when every policy flew it, so that every mean is over
+    // the same flights; one that fails (a scene that cannot be built with this seed) is
+    // reported and left out for all.
+    let mut skipped: Vec<String> = Vec::new();
     for &seed in run.seeds {
         for (kind, row) in kinds.iter().zip(&mut cells) {
-            for (policy, cell) in policies.iter().zip(row.iter_mut()) {
+            let mut flown: Vec<FlightSummary> = Vec::with_capacity(policies.len());
+            for policy in &policies {
                 bar.set_message(format!("seed {seed} {} {policy}", kind.name()));
                 let flight = crate::commands::sim::FlightArgs {
                     scene: Some(kind.name().to_string()),
@@ -58,13 +63,28 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
                     .join(seed.to_string())
                     .join(kind.name())
                     .join(policy.to_string());
-                let summary = crate::commands::fly::fly_lockstep_summary(
+                match crate::commands::fly::fly_lockstep_summary(
                     config,
                     &flight,
                     *policy,
                     run.seconds,
                     &dir,
-                )?;
+                ) {
+                    Ok(summary) => flown.push(summary),
+                    Err(e) => {
+                        let reason = format!("seed {seed} {} {policy}: {e:#}", kind.name());
+                        bar.suspend(|| tracing::warn!("left out of every policy's mean: {reason}"));
+                        skipped.push(reason);
+                        break;
+                    }
+                }
+                bar.inc(1);
+            }
+            if flown.len() < policies.len() {
+                bar.inc((policies.len() - flown.len()) as u64);
+                continue;
+            }
+            for (summary, cell) in flown.into_iter().zip(row.iter_mut()) {
                 cell.flights += 1;
                 cell.speed_sum += summary.mean_rotor_speed_rad_s;
                 match summary.ape_rmse_m {
@@ -72,16 +92,23 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
                     None => cell.failed += 1,
                 }
                 summaries.push((seed, summary));
-                bar.inc(1);
             }
         }
     }
     bar.finish_and_clear();
     print_table(run, &kinds, &policies, &cells);
+    for reason in &skipped {
+        println!("left out: {reason}");
+    }
     std::fs::create_dir_all(run.out)?;
     let json: Vec<serde_json::Value> = summaries
         .iter()
         .map(|(seed, s)| serde_json::json!({ "seed": seed, "summary": s }))
+        .chain(
+            skipped
+                .iter()
+                .map(|reason| serde_json::json!({ "left_out": reason })),
+        )
         .collect();
     std::fs::write(
         run.out.join("policies.json"),
@@ -112,7 +139,11 @@ fn print_table(
             .iter()
             .zip(&mut scene_means)
             .map(|(cell, sum)| {
-                let flown = cell.flights.max(1) as f64;
+                if cell.flights == 0 {
+                    *sum = f64::NAN;
+                    return "n/a".to_string();
+                }
+                let flown = cell.flights as f64;
                 let speed = cell.speed_sum / flown;
                 if cell.failed > 0 {
                     *sum = f64::NAN;
@@ -127,7 +158,10 @@ fn print_table(
     }
     let means: Vec<String> = scene_means
         .iter()
-        .map(|s| format!("**{:.3}**", s / kinds.len().max(1) as f64))
+        .map(|s| match s / kinds.len().max(1) as f64 {
+            mean if mean.is_nan() => "n/a (a scene has no flight)".to_string(),
+            mean => format!("**{mean:.3}**"),
+        })
         .collect();
     println!("| mean | {} |", means.join(" | "));
 }
