@@ -81,8 +81,14 @@ impl<T: Message> Subscriber<T> {
     /// Calls `on_message` for every message waiting, oldest first, without copying it out of
     /// shared memory (the copy transport has copied it already); returns how many there were.
     pub fn drain(&self, mut on_message: impl FnMut(&T)) -> Result<usize, BusError> {
-        self.clear_wakeups();
+        // The wake-ups are consumed after the messages that came with them, so that the
+        // first one is handled without waiting for that system call; the second pass takes
+        // what came in between, whose wake-up may just have been consumed.
         let mut count = 0;
+        while self.receive_one(&mut on_message)? {
+            count += 1;
+        }
+        self.clear_wakeups();
         while self.receive_one(&mut on_message)? {
             count += 1;
         }
