@@ -1,6 +1,7 @@
 //! Uncertainty-sampler benchmark: a full 360 x 180 panorama of a tunnel (3 m radius along
 //! x, closed 25 m ahead and behind, so every pixel holds a return), 72 angles at 5 deg, one
-//! thread; per sensor, time `UncertaintySampler::sample` and print p50/p99/max in ms.
+//! thread; per sensor, time `UncertaintySampler::sample` and print p50/p99/max in ms, with
+//! the default config and then without averaging the normals.
 //!
 //! Run: `cargo bench -p aeos-uncertainty --bench uncertainty`
 
@@ -80,5 +81,30 @@ fn main() {
             reference_ms,
         );
         println!("{name}: checksum {checksum:.6e}");
+
+        // Side by side: the same without averaging the normals first.
+        let config = UncertaintyConfig {
+            normal_smoothing_px: 0,
+            ..UncertaintyConfig::default()
+        };
+        let Ok(mut plain) = UncertaintySampler::new(fov, config) else {
+            panic!("config without smoothing refused");
+        };
+        let mut plain_ms = Vec::with_capacity(ITERATIONS);
+        for i in 0..WARMUP + ITERATIONS {
+            let t = Instant::now();
+            let stats = plain.sample(&panorama, 0.013 * i as f64, None, &mut profile);
+            let elapsed = t.elapsed().as_secs_f64() * 1e3;
+            if stats.is_err() {
+                panic!("sample failed");
+            }
+            if i >= WARMUP {
+                plain_ms.push(elapsed);
+            }
+        }
+        report(
+            &format!("{name} sample, 72 angles, normals not averaged (normal_smoothing_px = 0)"),
+            plain_ms,
+        );
     }
 }

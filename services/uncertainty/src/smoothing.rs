@@ -23,6 +23,8 @@ pub struct SmoothedNormals {
     along_rows: Vec<[f32; 3]>,
     /// One row's normals that count ([`usable_normal`]).
     usable: Vec<[f32; 3]>,
+    /// One row's window sums.
+    column_sums: Vec<[f32; 3]>,
     normals: Vec<[f32; 3]>,
 }
 
@@ -34,6 +36,7 @@ impl SmoothedNormals {
             half_width,
             along_rows: vec![[0.0; 3]; WIDTH * HEIGHT],
             usable: vec![[0.0; 3]; WIDTH],
+            column_sums: vec![[0.0; 3]; WIDTH],
             normals: vec![[0.0; 3]; WIDTH * HEIGHT],
         }
     }
@@ -74,24 +77,35 @@ impl SmoothedNormals {
         }
         for v in rows.0..rows.1 {
             let (top, bottom) = (v.saturating_sub(k), (v + k + 1).min(HEIGHT));
-            for u in 0..WIDTH {
-                let pixel = v * WIDTH + u;
-                let own = source[pixel];
-                if usable_normal(panorama.depth_hi[pixel], &own) == [0.0; 3] {
-                    // Unknown, bad or without a range: left for the sampler to classify.
-                    self.normals[pixel] = own;
-                    continue;
+            // Each pixel's sum of its column's row sums, top to bottom, a whole row at once.
+            let sums = &mut self.column_sums[..];
+            sums.fill([0.0; 3]);
+            for w in top..bottom {
+                for (sum, n) in sums
+                    .iter_mut()
+                    .zip(&self.along_rows[w * WIDTH..(w + 1) * WIDTH])
+                {
+                    add(sum, n);
                 }
-                let mut sum = [0.0f32; 3];
-                for w in top..bottom {
-                    add(&mut sum, &self.along_rows[w * WIDTH + u]);
+            }
+            let span = v * WIDTH..(v + 1) * WIDTH;
+            for (((out, own), &range), sum) in self.normals[span.clone()]
+                .iter_mut()
+                .zip(&source[span.clone()])
+                .zip(&panorama.depth_hi[span])
+                .zip(sums.iter())
+            {
+                if usable_normal(range, own) == [0.0; 3] {
+                    // Unknown, bad or without a range: left for the sampler to classify.
+                    *out = *own;
+                    continue;
                 }
                 let length = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
                 // Opposed normals (a thin sheet seen from both sides) can cancel out.
-                self.normals[pixel] = if length > 1e-3 {
+                *out = if length > 1e-3 {
                     [sum[0] / length, sum[1] / length, sum[2] / length]
                 } else {
-                    own
+                    *own
                 };
             }
         }
