@@ -25,14 +25,6 @@ use crate::reference;
 use crate::smoothing::SmoothedNormals;
 use crate::view_memory::ViewMemory;
 
-/// The first row of `mask` and one past its last (0, 0 when it is empty).
-fn mask_rows(mask: &SeenMask) -> (usize, usize) {
-    let mut rows = mask.rows().map(|(v, _)| v);
-    let first = rows.next().unwrap_or(0);
-    let last = rows.last().unwrap_or(first);
-    (first, if mask.row_count() == 0 { 0 } else { last + 1 })
-}
-
 /// What one [`UncertaintySampler::sample`] call found.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct SampleStats {
@@ -74,8 +66,6 @@ pub struct UncertaintySampler {
     /// Which pixels were looked at lately, when `unexplored_weight` > 0.
     coverage: Option<ViewCoverage>,
     normals: SmoothedNormals,
-    /// The first and one past the last row of the mask.
-    mask_rows: (usize, usize),
 }
 
 impl UncertaintySampler {
@@ -97,7 +87,6 @@ impl UncertaintySampler {
             memory: (config.view_memory_s > 0.0).then(|| ViewMemory::new(config.view_memory_s)),
             coverage: (config.unexplored_weight > 0.0).then(ViewCoverage::new),
             normals: SmoothedNormals::new(config.normal_smoothing_px as usize),
-            mask_rows: mask_rows(&mask),
             directions,
             mask,
         })
@@ -143,7 +132,7 @@ impl UncertaintySampler {
         let stale_before_ns = panorama
             .time_ns
             .saturating_sub((self.config.unexplored_after_s * 1e9) as u64);
-        self.normals.update(panorama, self.mask_rows);
+        self.normals.start();
         let mut pixels = PixelCounts::default();
         for (v, runs) in self.mask.rows() {
             let unexplored = self.coverage.as_ref().map(|coverage| Unexplored {
@@ -154,7 +143,7 @@ impl UncertaintySampler {
             self.prefix.fill(
                 panorama,
                 v,
-                self.normals.row(v),
+                self.normals.row(panorama, v),
                 &self.directions,
                 &self.fov,
                 unexplored,

@@ -15,16 +15,21 @@ use aeos_types::Panorama;
 
 use crate::grid::{HEIGHT, WIDTH};
 
-/// A window mean of a panorama's normals; owns its buffers.
+/// A window mean of a panorama's normals, one row at a time; owns its buffers, a few
+/// rows' worth, so that they stay in cache.
 #[derive(Debug, Clone)]
 pub struct SmoothedNormals {
     half_width: usize,
-    /// The sums along rows (cyclic in azimuth).
+    /// The sums along rows (cyclic in azimuth) of the last `2k + 1` rows, row `w` in slot
+    /// `w % (2k + 1)`.
     along_rows: Vec<[f32; 3]>,
+    /// Which row each slot holds.
+    slot_rows: Vec<Option<usize>>,
     /// One row's normals that count ([`usable_normal`]).
     usable: Vec<[f32; 3]>,
     /// One row's window sums.
     column_sums: Vec<[f32; 3]>,
+    /// The last row made.
     normals: Vec<[f32; 3]>,
 }
 
@@ -32,88 +37,108 @@ impl SmoothedNormals {
     /// `half_width` k: the window is `(2k + 1) x (2k + 1)` pixels (0: the normals as they
     /// are).
     pub fn new(half_width: usize) -> Self {
+        let slots = 2 * half_width + 1;
         Self {
             half_width,
-            along_rows: vec![[0.0; 3]; WIDTH * HEIGHT],
+            along_rows: vec![[0.0; 3]; slots * WIDTH],
+            slot_rows: vec![None; slots],
             usable: vec![[0.0; 3]; WIDTH],
             column_sums: vec![[0.0; 3]; WIDTH],
-            normals: vec![[0.0; 3]; WIDTH * HEIGHT],
+            normals: vec![[0.0; 3]; WIDTH],
         }
     }
 
-    /// Averages `panorama`'s normals; rows outside `rows` (first, end) are not needed and
-    /// left as they were.
-    pub fn update(&mut self, panorama: &Panorama, rows: (usize, usize)) {
+    /// Forgets the last panorama's rows: call before the first [`row`](Self::row) of a
+    /// new one.
+    pub fn start(&mut self) {
+        self.slot_rows.fill(None);
+    }
+
+    /// Row `v` of `panorama`'s normals averaged over the window. Cheapest for rows taken
+    /// top to bottom: each row's sums along azimuth are made once.
+    pub fn row<'a>(&'a mut self, panorama: &'a Panorama, v: usize) -> &'a [[f32; 3]] {
         let k = self.half_width;
-        let source = &panorama.normal_hi[..];
+        let source = &panorama.normal_hi[v * WIDTH..(v + 1) * WIDTH];
         if k == 0 {
-            let span = rows.0 * WIDTH..rows.1 * WIDTH;
-            self.normals[span.clone()].copy_from_slice(&source[span]);
+            return source;
+        }
+        let (top, bottom) = (v.saturating_sub(k), (v + k + 1).min(HEIGHT));
+        for w in top..bottom {
+            self.fill_along_row(panorama, w);
+        }
+        // Each pixel's sum of its column's row sums, top to bottom, a whole row at once.
+        let slots = 2 * k + 1;
+        let sums = &mut self.column_sums[..];
+        sums.fill([0.0; 3]);
+        for w in top..bottom {
+            let slot = w % slots;
+            for (sum, n) in sums
+                .iter_mut()
+                .zip(&self.along_rows[slot * WIDTH..(slot + 1) * WIDTH])
+            {
+                add(sum, n);
+            }
+        }
+        let ranges = &panorama.depth_hi[v * WIDTH..(v + 1) * WIDTH];
+        for (((out, own), &range), sum) in self
+            .normals
+            .iter_mut()
+            .zip(source)
+            .zip(ranges)
+            .zip(sums.iter())
+        {
+            if usable_normal(range, own) == [0.0; 3] {
+                // Unknown, bad or without a range: left for the sampler to classify.
+                *out = *own;
+                continue;
+            }
+            let length = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
+            // Opposed normals (a thin sheet seen from both sides) can cancel out.
+            *out = if length > 1e-3 {
+                [sum[0] / length, sum[1] / length, sum[2] / length]
+            } else {
+                *own
+            };
+        }
+        &self.normals
+    }
+
+    /// Makes row `w`'s sums along azimuth unless its slot holds them already.
+    fn fill_along_row(&mut self, panorama: &Panorama, w: usize) {
+        let k = self.half_width;
+        let slot = w % (2 * k + 1);
+        if self.slot_rows[slot] == Some(w) {
             return;
         }
-        let first = rows.0.saturating_sub(k);
-        let end = (rows.1 + k).min(HEIGHT);
+        let span = w * WIDTH..(w + 1) * WIDTH;
+        for ((out, n), &range) in self
+            .usable
+            .iter_mut()
+            .zip(&panorama.normal_hi[span.clone()])
+            .zip(&panorama.depth_hi[span])
+        {
+            *out = usable_normal(range, n);
+        }
+        let usable = &self.usable;
+        let out = &mut self.along_rows[slot * WIDTH..(slot + 1) * WIDTH];
         let window = (2 * k + 1).min(WIDTH);
-        for v in first..end {
-            let span = v * WIDTH..(v + 1) * WIDTH;
-            let usable = &mut self.usable[..];
-            for ((out, n), &range) in usable
-                .iter_mut()
-                .zip(&source[span.clone()])
-                .zip(&panorama.depth_hi[span.clone()])
-            {
-                *out = usable_normal(range, n);
-            }
-            let out = &mut self.along_rows[span];
-            let mut sum = [0.0f32; 3];
-            for offset in 0..window {
-                add(&mut sum, &usable[(offset + WIDTH - k) % WIDTH]);
-            }
-            for u in 0..WIDTH {
-                out[u] = sum;
-                sub(&mut sum, &usable[(u + WIDTH - k) % WIDTH]);
-                add(&mut sum, &usable[(u + k + 1) % WIDTH]);
-            }
+        let mut sum = [0.0f32; 3];
+        for offset in 0..window {
+            add(&mut sum, &usable[(offset + WIDTH - k) % WIDTH]);
         }
-        for v in rows.0..rows.1 {
-            let (top, bottom) = (v.saturating_sub(k), (v + k + 1).min(HEIGHT));
-            // Each pixel's sum of its column's row sums, top to bottom, a whole row at once.
-            let sums = &mut self.column_sums[..];
-            sums.fill([0.0; 3]);
-            for w in top..bottom {
-                for (sum, n) in sums
-                    .iter_mut()
-                    .zip(&self.along_rows[w * WIDTH..(w + 1) * WIDTH])
-                {
-                    add(sum, n);
-                }
-            }
-            let span = v * WIDTH..(v + 1) * WIDTH;
-            for (((out, own), &range), sum) in self.normals[span.clone()]
-                .iter_mut()
-                .zip(&source[span.clone()])
-                .zip(&panorama.depth_hi[span])
-                .zip(sums.iter())
-            {
-                if usable_normal(range, own) == [0.0; 3] {
-                    // Unknown, bad or without a range: left for the sampler to classify.
-                    *out = *own;
-                    continue;
-                }
-                let length = (sum[0] * sum[0] + sum[1] * sum[1] + sum[2] * sum[2]).sqrt();
-                // Opposed normals (a thin sheet seen from both sides) can cancel out.
-                *out = if length > 1e-3 {
-                    [sum[0] / length, sum[1] / length, sum[2] / length]
-                } else {
-                    *own
-                };
-            }
+        for u in 0..WIDTH {
+            out[u] = sum;
+            // The columns u - k and u + k + 1, wrapped without a division.
+            let leaving = if u >= k { u - k } else { u + WIDTH - k };
+            let entering = if u + k + 1 < WIDTH {
+                u + k + 1
+            } else {
+                u + k + 1 - WIDTH
+            };
+            sub(&mut sum, &usable[leaving]);
+            add(&mut sum, &usable[entering]);
         }
-    }
-
-    /// Row `v` of the last update.
-    pub fn row(&self, v: usize) -> &[[f32; 3]] {
-        &self.normals[v * WIDTH..(v + 1) * WIDTH]
+        self.slot_rows[slot] = Some(w);
     }
 }
 
@@ -170,7 +195,10 @@ mod tests {
             [n[0] / l, 0.0, 1.0 / l]
         });
         let mut smoothed = SmoothedNormals::new(2);
-        smoothed.update(&panorama, (50, 130));
+        smoothed.start();
+        let rows: Vec<Vec<[f32; 3]>> = (0..HEIGHT)
+            .map(|v| smoothed.row(&panorama, v).to_vec())
+            .collect();
         let spread = |normals: &dyn Fn(usize, usize) -> [f32; 3]| {
             let mut sum = 0.0;
             for v in 60..120 {
@@ -181,10 +209,10 @@ mod tests {
             (sum / (60 * WIDTH) as f32).sqrt()
         };
         let before = spread(&|u, v| panorama.normal_hi[v * WIDTH + u]);
-        let after = spread(&|u, v| smoothed.row(v)[u]);
+        let after = spread(&|u, v| rows[v][u]);
         assert!(after < before / 3.0, "{after} against {before}");
-        for v in 50..130 {
-            for n in smoothed.row(v) {
+        for row in &rows {
+            for n in row {
                 let length = (n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt();
                 assert!((length - 1.0).abs() < 1e-5);
             }
@@ -201,9 +229,9 @@ mod tests {
             }
         });
         let mut smoothed = SmoothedNormals::new(3);
-        smoothed.update(&panorama, (0, HEIGHT));
+        smoothed.start();
         for v in [0, 1, HEIGHT / 2, HEIGHT - 1] {
-            for (u, n) in smoothed.row(v).iter().enumerate() {
+            for (u, n) in smoothed.row(&panorama, v).iter().enumerate() {
                 let expected = if u % 2 == 0 {
                     [0.0; 3]
                 } else {
@@ -218,8 +246,10 @@ mod tests {
     fn a_zero_half_width_copies_the_normals() {
         let panorama = panorama_with(|u, v| [u as f32, v as f32, 1.0]);
         let mut copied = SmoothedNormals::new(0);
-        copied.update(&panorama, (10, 20));
-        assert_eq!(copied.row(15), &panorama.normal_hi[15 * WIDTH..16 * WIDTH]);
-        assert_eq!(copied.row(9)[3], [0.0; 3]);
+        copied.start();
+        assert_eq!(
+            copied.row(&panorama, 15),
+            &panorama.normal_hi[15 * WIDTH..16 * WIDTH]
+        );
     }
 }
