@@ -72,11 +72,6 @@ impl ViewCoverage {
     pub fn row(&self, v: usize) -> &[u64] {
         &self.last_viewed_ns[v * WIDTH..(v + 1) * WIDTH]
     }
-
-    /// Whether pixel (u, v) was last looked at before `stale_before_ns`, or never.
-    pub fn is_unexplored(&self, u: usize, v: usize, stale_before_ns: u64) -> bool {
-        is_stale(self.last_viewed_ns[v * WIDTH + u], stale_before_ns)
-    }
 }
 
 impl Default for ViewCoverage {
@@ -106,6 +101,10 @@ mod tests {
     use super::*;
     use crate::fov::SensorFov;
     use crate::grid::{PixelDirections, COLUMN_WIDTH};
+
+    fn is_unexplored(coverage: &ViewCoverage, u: usize, v: usize, stale_before_ns: u64) -> bool {
+        is_stale(coverage.row(v)[u], stale_before_ns)
+    }
 
     fn mask() -> SeenMask {
         SeenMask::at_zero(&SensorFov::narrow70(), &PixelDirections::new())
@@ -143,14 +142,14 @@ mod tests {
         let (v, runs) = mask.rows().next().unwrap();
         let u = runs[0].start;
         let mut coverage = ViewCoverage::new();
-        assert!(coverage.is_unexplored(u, v, 0));
+        assert!(is_unexplored(&coverage, u, v, 0));
         coverage.mark(&mask, 0.0, 5_000);
-        assert!(!coverage.is_unexplored(u, v, 5_000));
-        assert!(coverage.is_unexplored(u, v, 5_001));
+        assert!(!is_unexplored(&coverage, u, v, 5_000));
+        assert!(is_unexplored(&coverage, u, v, 5_001));
         let opposite = (u + WIDTH / 2) % WIDTH;
-        assert!(coverage.is_unexplored(opposite, v, 0));
+        assert!(is_unexplored(&coverage, opposite, v, 0));
         coverage.mark(&mask, 0.0, 4_000);
         assert_eq!(coverage.row(v)[u], 4_000);
-        assert!(coverage.is_unexplored(opposite, v, 0));
+        assert!(is_unexplored(&coverage, opposite, v, 0));
     }
 }
