@@ -33,7 +33,47 @@ impl RowPrefixSum {
     /// not), and counts its pixels into `counts`; with
     /// `unexplored` (row `v`'s view times), its empty pixels not looked at lately get the
     /// information of a surface facing the sensor.
+    #[allow(clippy::too_many_arguments)]
     pub fn fill(
+        &mut self,
+        panorama: &Panorama,
+        v: usize,
+        normals: &[[f32; 3]],
+        directions: &PixelDirections,
+        fov: &SensorFov,
+        unexplored: Option<Unexplored<'_>>,
+        counts: &mut PixelCounts,
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has AVX2, checked just above.
+            unsafe { self.fill_avx2(panorama, v, normals, directions, fov, unexplored, counts) };
+            return;
+        }
+        self.fill_row(panorama, v, normals, directions, fov, unexplored, counts);
+    }
+
+    /// [`fill`](Self::fill) in AVX2's 4 lanes of `f64` instead of SSE2's 2: the same IEEE
+    /// products and sums (never fused), so the same bits.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    fn fill_avx2(
+        &mut self,
+        panorama: &Panorama,
+        v: usize,
+        normals: &[[f32; 3]],
+        directions: &PixelDirections,
+        fov: &SensorFov,
+        unexplored: Option<Unexplored<'_>>,
+        counts: &mut PixelCounts,
+    ) {
+        self.fill_row(panorama, v, normals, directions, fov, unexplored, counts);
+    }
+
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn fill_row(
         &mut self,
         panorama: &Panorama,
         v: usize,
