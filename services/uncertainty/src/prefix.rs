@@ -153,3 +153,82 @@ fn copy_channels(from: &[f64; CHANNELS], to: &mut [f64; CHANNELS]) {
         to[k] = from[k];
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grid::HEIGHT;
+
+    /// The dispatched fill (AVX2 where the processor has it) and the baseline build give
+    /// the same bits, on pixels of every class and with the unexplored information.
+    #[test]
+    fn every_lane_width_gives_the_same_bits() {
+        let mut panorama: Box<Panorama> = bytemuck::zeroed_box();
+        for (pixel, (range, normal)) in panorama
+            .depth_hi
+            .iter_mut()
+            .zip(panorama.normal_hi.iter_mut())
+            .enumerate()
+        {
+            let h = (pixel as u32).wrapping_mul(2_654_435_761) >> 8;
+            *range = match h % 11 {
+                0 => 0.0,
+                1 => f32::NAN,
+                2 => 0.05,
+                _ => 0.5 + (h % 1000) as f32 * 0.02,
+            };
+            let c = |salt: u32| ((h ^ salt).wrapping_mul(40_503) % 2001) as f32 / 1000.0 - 1.0;
+            *normal = if h % 13 == 0 {
+                [0.0; 3]
+            } else {
+                [c(1), c(2), c(3)]
+            };
+        }
+        let directions = PixelDirections::new();
+        let fov = SensorFov::mid360_tilted();
+        let last_viewed_ns: Vec<u64> = (0..WIDTH as u64).map(|u| u * 1_000_000).collect();
+        let (mut dispatched, mut baseline) = (RowPrefixSum::new(), RowPrefixSum::new());
+        for v in [0, 1, HEIGHT / 2, HEIGHT - 1] {
+            let normals = &panorama.normal_hi[v * WIDTH..(v + 1) * WIDTH];
+            let unexplored = || {
+                Some(Unexplored {
+                    last_viewed_ns: &last_viewed_ns,
+                    stale_before_ns: 200_000_000,
+                    weight: 0.7,
+                })
+            };
+            let (mut counts, mut baseline_counts) =
+                (PixelCounts::default(), PixelCounts::default());
+            dispatched.fill(
+                &panorama,
+                v,
+                normals,
+                &directions,
+                &fov,
+                unexplored(),
+                &mut counts,
+            );
+            baseline.fill_row(
+                &panorama,
+                v,
+                normals,
+                &directions,
+                &fov,
+                unexplored(),
+                &mut baseline_counts,
+            );
+            assert_eq!(counts, baseline_counts);
+            assert!(
+                counts.constraints > 0 && counts.unexplored > 0,
+                "{counts:?}"
+            );
+            let bits = |sum: &RowPrefixSum| {
+                sum.sums
+                    .iter()
+                    .flat_map(|c| c.map(f64::to_bits))
+                    .collect::<Vec<_>>()
+            };
+            assert_eq!(bits(&dispatched), bits(&baseline), "row {v}");
+        }
+    }
+}
