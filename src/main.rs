@@ -1,5 +1,6 @@
 //! `aeos`: the one binary of AEOS onboard.
 
+mod affinity;
 mod commands;
 mod onboard_config;
 mod plots;

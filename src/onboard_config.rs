@@ -49,6 +49,10 @@ pub struct SupervisorConfig {
     /// through the kernel's PM QoS request, `/dev/cpu_dma_latency` (default 0 us: no deep
     /// idle state; costs power). Negative: the idle states are left alone.
     pub max_cpu_wake_latency_us: i64,
+    /// The LIO's two worker threads each pinned to its own core of those the process may
+    /// use, so that the halves of its splits run at once (default true; the scheduler
+    /// otherwise often wakes the helper on the core of the thread that woke it).
+    pub pin_lio_threads: bool,
 }
 
 impl Default for SupervisorConfig {
@@ -60,6 +64,7 @@ impl Default for SupervisorConfig {
             stable_after_s: 10.0,
             stop_timeout_ms: 3000,
             max_cpu_wake_latency_us: 0,
+            pin_lio_threads: true,
         }
     }
 }

@@ -36,7 +36,12 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let bus = Bus::open(BusConfig::from_env(), service_node_name(args.name))?;
     match args.name {
         ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
-        ServiceName::Lio => crate::services::lio::run(&bus, config.lio.to_config()?)?,
+        ServiceName::Lio => {
+            if config.supervisor.pin_lio_threads {
+                pin_lio_threads();
+            }
+            crate::services::lio::run(&bus, config.lio.to_config()?)?
+        }
         ServiceName::Panorama => crate::services::panorama::run(&bus, config.panorama)?,
         ServiceName::Uncertainty => {
             let fov = crate::onboard_config::sensor_fov(&config.lio.sensor)?;
@@ -56,5 +61,13 @@ fn service_node_name(name: ServiceName) -> &'static str {
         ServiceName::Uncertainty => "uncertainty",
         ServiceName::Controller => "controller",
         ServiceName::Sim => "sim",
+    }
+}
+
+fn pin_lio_threads() {
+    match crate::affinity::pin_pool_threads() {
+        Ok(cpus) if cpus.is_empty() => tracing::info!("lio: one core, threads not pinned"),
+        Ok(cpus) => tracing::info!(?cpus, "lio: worker threads pinned, one per core"),
+        Err(e) => tracing::warn!("lio: threads left to the scheduler: {e:#}"),
     }
 }

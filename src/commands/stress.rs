@@ -5,6 +5,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::thread::JoinHandle;
 
+use anyhow::Context;
 use clap::Args;
 use serde::Serialize;
 
@@ -40,7 +41,7 @@ impl Stress {
     /// Pins this process (its children inherit it), starts the hogs at normal priority, then
     /// raises this thread, which forks the pipeline, to SCHED_FIFO when asked.
     pub fn start(args: &StressArgs) -> anyhow::Result<Self> {
-        pin_to(&args.cpus)?;
+        crate::affinity::pin_this_thread(&args.cpus).context("--cpus")?;
         let stop = Arc::new(AtomicBool::new(false));
         let mut hogs = Vec::new();
         for _ in 0..args.load {
@@ -71,27 +72,6 @@ impl Stress {
             let _ = hog.join();
         }
     }
-}
-
-fn pin_to(cpus: &[usize]) -> anyhow::Result<()> {
-    // SAFETY: a zeroed cpu_set_t is the empty set; CPU_SET writes inside it.
-    let mut set: libc::cpu_set_t = unsafe { std::mem::zeroed() };
-    for &cpu in cpus {
-        if cpu >= libc::CPU_SETSIZE as usize {
-            anyhow::bail!("--cpus: {cpu} is not a core number");
-        }
-        // SAFETY: cpu < CPU_SETSIZE.
-        unsafe { libc::CPU_SET(cpu, &mut set) };
-    }
-    // SAFETY: pid 0 is this thread; the set is valid.
-    let rc = unsafe { libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) };
-    if rc != 0 {
-        anyhow::bail!(
-            "--cpus {cpus:?}: cannot pin: {}",
-            std::io::Error::last_os_error()
-        );
-    }
-    Ok(())
 }
 
 fn set_fifo(priority: i32) -> bool {
