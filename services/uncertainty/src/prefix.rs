@@ -178,7 +178,7 @@ mod tests {
                 _ => 0.5 + (h % 1000) as f32 * 0.02,
             };
             let c = |salt: u32| ((h ^ salt).wrapping_mul(40_503) % 2001) as f32 / 1000.0 - 1.0;
-            *normal = if h % 13 == 0 {
+            *normal = if h.is_multiple_of(13) {
                 [0.0; 3]
             } else {
                 [c(1), c(2), c(3)]
