@@ -16,6 +16,20 @@ use crate::information::{
 use crate::mask::ColumnRun;
 use crate::pixel::{classify_pixel, PixelCounts, PixelSample};
 
+/// What the prefix sum of row `v` is made from.
+#[derive(Debug, Clone, Copy)]
+pub struct RowInputs<'a> {
+    pub panorama: &'a Panorama,
+    pub v: usize,
+    /// Row `v`'s normals, averaged or not.
+    pub normals: &'a [[f32; 3]],
+    pub directions: &'a PixelDirections,
+    pub fov: &'a SensorFov,
+    /// Row `v`'s view times: its empty pixels not looked at lately get the information of
+    /// a surface facing the sensor.
+    pub unexplored: Option<Unexplored<'a>>,
+}
+
 /// The prefix sum of one row.
 #[derive(Debug, Clone)]
 pub struct RowPrefixSum {
@@ -29,60 +43,35 @@ impl RowPrefixSum {
         }
     }
 
-    /// Fills the sum from row `v` of `panorama`, with `normals` (that row's, smoothed or
-    /// not), and counts its pixels into `counts`; with
-    /// `unexplored` (row `v`'s view times), its empty pixels not looked at lately get the
-    /// information of a surface facing the sensor.
-    #[allow(clippy::too_many_arguments)]
-    pub fn fill(
-        &mut self,
-        panorama: &Panorama,
-        v: usize,
-        normals: &[[f32; 3]],
-        directions: &PixelDirections,
-        fov: &SensorFov,
-        unexplored: Option<Unexplored<'_>>,
-        counts: &mut PixelCounts,
-    ) {
+    /// Fills the sum from `row` and counts its pixels into `counts`.
+    pub fn fill(&mut self, row: RowInputs<'_>, counts: &mut PixelCounts) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has AVX2, checked just above.
-            unsafe { self.fill_avx2(panorama, v, normals, directions, fov, unexplored, counts) };
+            unsafe { self.fill_avx2(row, counts) };
             return;
         }
-        self.fill_row(panorama, v, normals, directions, fov, unexplored, counts);
+        self.fill_row(row, counts);
     }
 
     /// [`fill`](Self::fill) in AVX2's 4 lanes of `f64` instead of SSE2's 2: the same IEEE
     /// products and sums (never fused), so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    fn fill_avx2(
-        &mut self,
-        panorama: &Panorama,
-        v: usize,
-        normals: &[[f32; 3]],
-        directions: &PixelDirections,
-        fov: &SensorFov,
-        unexplored: Option<Unexplored<'_>>,
-        counts: &mut PixelCounts,
-    ) {
-        self.fill_row(panorama, v, normals, directions, fov, unexplored, counts);
+    fn fill_avx2(&mut self, row: RowInputs<'_>, counts: &mut PixelCounts) {
+        self.fill_row(row, counts);
     }
 
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn fill_row(
-        &mut self,
-        panorama: &Panorama,
-        v: usize,
-        normals: &[[f32; 3]],
-        directions: &PixelDirections,
-        fov: &SensorFov,
-        unexplored: Option<Unexplored<'_>>,
-        counts: &mut PixelCounts,
-    ) {
+    fn fill_row(&mut self, row: RowInputs<'_>, counts: &mut PixelCounts) {
+        let RowInputs {
+            panorama,
+            v,
+            normals,
+            directions,
+            fov,
+            unexplored,
+        } = row;
         let mut running = [0.0; CHANNELS];
         copy_channels(&running, &mut self.sums[0]);
         for u in 0..WIDTH {
@@ -190,33 +179,22 @@ mod tests {
         let (mut dispatched, mut baseline) = (RowPrefixSum::new(), RowPrefixSum::new());
         for v in [0, 1, HEIGHT / 2, HEIGHT - 1] {
             let normals = &panorama.normal_hi[v * WIDTH..(v + 1) * WIDTH];
-            let unexplored = || {
-                Some(Unexplored {
+            let row = RowInputs {
+                panorama: &panorama,
+                v,
+                normals,
+                directions: &directions,
+                fov: &fov,
+                unexplored: Some(Unexplored {
                     last_viewed_ns: &last_viewed_ns,
                     stale_before_ns: 200_000_000,
                     weight: 0.7,
-                })
+                }),
             };
             let (mut counts, mut baseline_counts) =
                 (PixelCounts::default(), PixelCounts::default());
-            dispatched.fill(
-                &panorama,
-                v,
-                normals,
-                &directions,
-                &fov,
-                unexplored(),
-                &mut counts,
-            );
-            baseline.fill_row(
-                &panorama,
-                v,
-                normals,
-                &directions,
-                &fov,
-                unexplored(),
-                &mut baseline_counts,
-            );
+            dispatched.fill(row, &mut counts);
+            baseline.fill_row(row, &mut baseline_counts);
             assert_eq!(counts, baseline_counts);
             assert!(
                 counts.constraints > 0 && counts.unexplored > 0,

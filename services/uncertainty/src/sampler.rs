@@ -19,7 +19,7 @@ use crate::information::{unpack, CHANNELS, COUNT};
 use crate::inverse_trace::trace_of_inverse;
 use crate::mask::SeenMask;
 use crate::pixel::PixelCounts;
-use crate::prefix::RowPrefixSum;
+use crate::prefix::{RowInputs, RowPrefixSum};
 use crate::prior::{rotation_of, PriorInformation};
 use crate::reference;
 use crate::smoothing::SmoothedNormals;
@@ -140,15 +140,15 @@ impl UncertaintySampler {
                 stale_before_ns,
                 weight: self.config.unexplored_weight,
             });
-            self.prefix.fill(
+            let row = RowInputs {
                 panorama,
                 v,
-                self.normals.row(panorama, v),
-                &self.directions,
-                &self.fov,
+                normals: self.normals.row(panorama, v),
+                directions: &self.directions,
+                fov: &self.fov,
                 unexplored,
-                &mut pixels,
-            );
+            };
+            self.prefix.fill(row, &mut pixels);
             for (packed, &shift) in self.information.iter_mut().zip(&self.shifts) {
                 for &run in runs {
                     self.prefix.add_run(run, shift, packed);
