@@ -14,21 +14,15 @@ pub struct OnboardConfig {
     pub supervisor: SupervisorConfig,
     /// Services started by `aeos up`, in order (default: `ingest`).
     pub services: Vec<ServiceEntry>,
+    /// The LiDAR and its mounting, for every stage that needs it (default: the Mid-360
+    /// preset).
+    pub sensor: aeos_types::SensorSettings,
     pub ingest: IngestConfig,
     pub lio: aeos_lio::settings::LioSettings,
     pub panorama: aeos_panorama::PanoramaConfig,
     pub uncertainty: aeos_uncertainty::UncertaintyConfig,
     pub controller: aeos_controller::ControllerConfig,
     pub sim: crate::services::sim::SimServiceConfig,
-}
-
-/// The uncertainty stage's view of the sensor named in `[lio] sensor`.
-pub fn sensor_fov(name: &str) -> anyhow::Result<aeos_uncertainty::SensorFov> {
-    match name {
-        "mid360-tilted" => Ok(aeos_uncertainty::SensorFov::mid360_tilted()),
-        "narrow70" => Ok(aeos_uncertainty::SensorFov::narrow70()),
-        other => anyhow::bail!("unknown sensor {other:?} (known: mid360-tilted, narrow70)"),
-    }
 }
 
 /// How `aeos up` keeps its services running.
@@ -84,6 +78,11 @@ pub struct ServiceEntry {
 }
 
 impl OnboardConfig {
+    /// The sensor model of `[sensor]`.
+    pub fn sensor_model(&self) -> anyhow::Result<aeos_types::SensorModel> {
+        self.sensor.to_model().context("[sensor]")
+    }
+
     pub fn load(path: &Path) -> anyhow::Result<Self> {
         let text = std::fs::read_to_string(path)
             .with_context(|| format!("cannot read the configuration {}", path.display()))?;

@@ -49,12 +49,16 @@ fn lockstep_odometry(log: &FlightLog) -> Vec<Odometry> {
                     .expect("encoder");
             }
             MessageKind::LidarPacket => chain
-                .push_packet(buf.view::<LidarPacket>().expect("packet"), &mut on_scan)
+                .push_packet(
+                    buf.view::<LidarPacket>().expect("packet"),
+                    &aeos_types::NoClock,
+                    &mut on_scan,
+                )
                 .expect("packet"),
             _ => {}
         }
     }
-    chain.finish(&mut on_scan);
+    chain.finish(&aeos_types::NoClock, &mut on_scan);
     out
 }
 

@@ -3,7 +3,9 @@
 
 use aeos_controller::{Controller, ControllerConfig, ControllerError, StepReport};
 use aeos_panorama::{BuildStats, PanoramaBuilder, PanoramaConfig, PanoramaError};
-use aeos_types::{MotorCommand, Odometry, Panorama, RegisteredScan, Stage, UncertaintyProfile};
+use aeos_types::{
+    Clock, MotorCommand, Odometry, Panorama, RegisteredScan, Stage, UncertaintyProfile,
+};
 use aeos_uncertainty::{
     SampleStats, SensorFov, UncertaintyConfig, UncertaintyError, UncertaintySampler,
 };
@@ -67,16 +69,16 @@ impl ActiveChain {
     }
 
     /// Runs panorama, uncertainty and controller for `odometry`, stamping each stage with
-    /// `now()` as it finishes (a lockstep run measures its stages this way).
+    /// `clock` as it finishes (a lockstep run measures its stages this way).
     pub fn step(
         &mut self,
         odometry: &Odometry,
         rotor_angle: f64,
-        now: &mut dyn FnMut() -> u64,
+        clock: &dyn Clock,
     ) -> Result<ActiveOutput<'_>, ActiveError> {
         let seq = self.seq;
         let panorama_stats = build_panorama(&mut self.builder, odometry, seq, &mut self.panorama)?;
-        self.panorama.trace.stamp(Stage::Panorama, now());
+        self.panorama.trace.stamp(Stage::Panorama, clock.now_ns());
         let uncertainty_stats = sample_uncertainty(
             &mut self.sampler,
             &self.panorama,
@@ -85,7 +87,7 @@ impl ActiveChain {
             seq,
             &mut self.profile,
         )?;
-        self.profile.trace.stamp(Stage::Uncertainty, now());
+        self.profile.trace.stamp(Stage::Uncertainty, clock.now_ns());
         let report = control(
             &mut self.controller,
             odometry,
@@ -95,7 +97,7 @@ impl ActiveChain {
             seq,
             &mut self.command,
         )?;
-        self.command.trace.stamp(Stage::Controller, now());
+        self.command.trace.stamp(Stage::Controller, clock.now_ns());
         self.seq += 1;
         Ok(ActiveOutput {
             panorama: &self.panorama,

@@ -1,10 +1,15 @@
 //! The stage cores chained in one process, without a bus: what `aeos lio`, `aeos fly
-//! --lockstep` and the benchmarks run. Each stage writes the same wire messages its
+//! --lockstep` and the benchmarks run; [`ClosedLoop`] is the whole loop with the simulator. Each stage writes the same wire messages its
 //! process publishes, so a lockstep run and a process run can be compared byte for byte.
 
 pub mod active_chain;
+pub mod closed_loop;
 pub mod odometry_chain;
 pub mod stages;
 
 pub use active_chain::{ActiveChain, ActiveChainConfig, ActiveError, ActiveOutput};
+pub use closed_loop::{
+    ClosedLoop, ClosedLoopConfig, ClosedLoopError, NoRecorder, Produced, Recorder, ScanReport,
+    Start, StepOutput,
+};
 pub use odometry_chain::{ChainError, OdometryChain, OdometryOutput};

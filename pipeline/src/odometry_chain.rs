@@ -4,8 +4,8 @@ use aeos_ingest::{Ingest, IngestConfig, IngestError};
 use aeos_lio::odometry::{Lio, LioConfig, LioError, LioEstimate};
 use aeos_lio::wire::{write_odometry, write_registered};
 use aeos_types::{
-    Encoder, Imu, LidarPacket, LidarScan, Odometry, RawEncoder, RawImu, RegisteredScan, Stage,
-    Trace,
+    Clock, Encoder, Imu, LidarPacket, LidarScan, Odometry, RawEncoder, RawImu, RegisteredScan,
+    Stage, Trace,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -34,12 +34,6 @@ pub struct OdometryChain {
     registered: Box<RegisteredScan>,
     estimate: Option<LioEstimate>,
     emitted: u64,
-    clock: fn() -> u64,
-}
-
-/// No wall clock: stages' stamps stay 0, so that runs compare byte for byte.
-fn no_clock() -> u64 {
-    0
 }
 
 impl OdometryChain {
@@ -54,15 +48,17 @@ impl OdometryChain {
             registered: bytemuck::zeroed_box(),
             estimate: None,
             emitted: 0,
-            clock: no_clock,
         })
     }
 
-    /// Stamps the ingest and LIO stages of each scan's messages with `clock` (a monotonic
-    /// clock in ns) as they finish, the way the services do.
-    pub fn with_clock(mut self, clock: fn() -> u64) -> Self {
-        self.clock = clock;
-        self
+    /// Starts the odometry at a known state (see [`Lio::start_at`]).
+    pub fn start_lio_at(
+        &mut self,
+        time_ns: u64,
+        world_from_body: aeos_types::RigidTransform,
+        velocity: glam::DVec3,
+    ) {
+        self.lio.start_at(time_ns, world_from_body, velocity);
     }
 
     pub fn lio(&self) -> &Lio {
@@ -82,26 +78,29 @@ impl OdometryChain {
         Ok(&self.encoder)
     }
 
-    /// Feeds a packet; every scan it completes goes through LIO and to `on_scan`.
+    /// Feeds a packet; every scan it completes goes through LIO and to `on_scan`. The
+    /// ingest and LIO stages of each scan's messages are stamped with `clock` as they
+    /// finish, the way the services do (a clock that reads 0 leaves them unstamped).
     pub fn push_packet(
         &mut self,
         packet: &LidarPacket,
+        clock: &dyn Clock,
         on_scan: impl FnMut(OdometryOutput<'_>),
     ) -> Result<(), ChainError> {
         self.ingest.push_packet(packet)?;
-        self.take_scans(on_scan);
+        self.take_scans(clock, on_scan);
         Ok(())
     }
 
     /// The end of the flight: scans still waiting for encoder coverage go out.
-    pub fn finish(&mut self, on_scan: impl FnMut(OdometryOutput<'_>)) {
+    pub fn finish(&mut self, clock: &dyn Clock, on_scan: impl FnMut(OdometryOutput<'_>)) {
         self.ingest.finish();
-        self.take_scans(on_scan);
+        self.take_scans(clock, on_scan);
     }
 
-    fn take_scans(&mut self, mut on_scan: impl FnMut(OdometryOutput<'_>)) {
+    fn take_scans(&mut self, clock: &dyn Clock, mut on_scan: impl FnMut(OdometryOutput<'_>)) {
         while self.ingest.take_scan(&mut self.scan) {
-            let ingest_done = (self.clock)();
+            let ingest_done = clock.now_ns();
             if ingest_done != 0 {
                 self.scan.trace.stamp(Stage::Ingest, ingest_done);
             }
@@ -116,7 +115,7 @@ impl OdometryChain {
                     write_odometry(&estimate, &mut self.odometry);
                     self.odometry.trace = Trace::derived(&self.scan.trace, self.emitted);
                     self.emitted += 1;
-                    let lio_done = (self.clock)();
+                    let lio_done = clock.now_ns();
                     if lio_done != 0 {
                         self.registered.trace.stamp(Stage::Lio, lio_done);
                         self.odometry.trace.stamp(Stage::Lio, lio_done);

@@ -2,15 +2,13 @@
 //! trace derived from the input. The services and the lockstep chain both call these.
 
 use aeos_controller::{Controller, ControllerError, ControllerInputs, StepReport};
-use aeos_panorama::{BuildStats, PanoramaBuilder, PanoramaError, WorldFromBody};
-use aeos_types::{MotorCommand, Odometry, Panorama, Trace, UncertaintyProfile};
+use aeos_panorama::{BuildStats, PanoramaBuilder, PanoramaError};
+use aeos_types::{MotorCommand, Odometry, Panorama, RigidTransform, Trace, UncertaintyProfile};
 use aeos_uncertainty::{PriorInformation, SampleStats, UncertaintyError, UncertaintySampler};
-use glam::{DQuat, DVec3};
 
 /// The body pose of an odometry message.
-pub fn world_from_body(odometry: &Odometry) -> WorldFromBody {
-    let [x, y, z, w] = odometry.orientation;
-    WorldFromBody::new(DVec3::from(odometry.position), DQuat::from_xyzw(x, y, z, w))
+pub fn world_from_body(odometry: &Odometry) -> RigidTransform {
+    RigidTransform::from_position_xyzw(odometry.position, odometry.orientation)
 }
 
 /// `map/panorama` seen from the odometry's pose (the registered scans are pushed before).

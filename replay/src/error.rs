@@ -52,6 +52,12 @@ pub enum LogError {
         previous_ns: u64,
         got_ns: u64,
     },
+    #[error("{path}: metadata record {name:?} is unreadable: {reason}")]
+    BadMetadata {
+        path: PathBuf,
+        name: &'static str,
+        reason: String,
+    },
     #[error("{path}: writing MCAP failed: {reason}")]
     Write { path: PathBuf, reason: String },
     #[error(transparent)]

@@ -14,6 +14,7 @@ mod reader;
 mod recorder;
 mod reorder;
 mod replayer;
+mod sensor_metadata;
 pub mod synthetic;
 mod writer;
 
@@ -25,4 +26,5 @@ pub use reorder::TimeOrdered;
 pub use replayer::{
     replay, replay_with_progress, ReplayOptions, ReplayProgress, ReplayReport, Speed,
 };
+pub use sensor_metadata::{SENSOR_METADATA, SENSOR_MODEL_KEY};
 pub use writer::{FlightWriter, WriterOptions};

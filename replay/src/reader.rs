@@ -71,6 +71,11 @@ impl FlightLog {
         &self.path
     }
 
+    /// The file's bytes as mapped.
+    pub fn bytes(&self) -> &[u8] {
+        &self.map
+    }
+
     /// The raw messages in file order, of the given kinds (all when `None`). Each topic's log
     /// times must not go backwards: a message that does is reported as
     /// [`LogError::OutOfOrder`] and the iteration goes on. A corrupt or truncated file ends

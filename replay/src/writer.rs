@@ -9,6 +9,7 @@ use mcap::records::MessageHeader;
 use crate::format::{raw_schema, PROFILE, RAW_MESSAGE_ENCODING, RAW_SCHEMA_ENCODING};
 use crate::foxglove_view::views_of;
 use crate::message_buf::MessageBuf;
+use crate::sensor_metadata::sensor_metadata;
 use crate::LogError;
 
 /// How a flight log is written.
@@ -18,6 +19,9 @@ pub struct WriterOptions {
     pub chunk_size: u64,
     /// Also write Foxglove viewing channels (default true).
     pub foxglove_views: bool,
+    /// The sensor model the flight is flown with, recorded as the log's `aeos.sensor`
+    /// metadata (default none: offline tools then warn and assume the default sensor).
+    pub sensor: Option<aeos_types::SensorModel>,
 }
 
 impl Default for WriterOptions {
@@ -25,6 +29,7 @@ impl Default for WriterOptions {
         Self {
             chunk_size: 4 << 20,
             foxglove_views: true,
+            sensor: None,
         }
     }
 }
@@ -46,13 +51,22 @@ impl FlightWriter {
             path: path.to_path_buf(),
             error,
         })?;
-        let writer = mcap::WriteOptions::new()
+        let mut writer = mcap::WriteOptions::new()
             .profile(PROFILE)
             .library(concat!("aeos-replay ", env!("CARGO_PKG_VERSION")))
             .compression(None)
             .chunk_size(Some(options.chunk_size))
             .create(BufWriter::new(file))
             .map_err(|e| write_error(path, e))?;
+        if let Some(model) = &options.sensor {
+            let metadata = sensor_metadata(model).map_err(|reason| LogError::Write {
+                path: path.to_path_buf(),
+                reason,
+            })?;
+            writer
+                .write_metadata(&metadata)
+                .map_err(|e| write_error(path, e))?;
+        }
         Ok(Self {
             path: path.to_path_buf(),
             writer,

@@ -7,7 +7,9 @@
 //!
 //! Units are SI, angles radians, times nanoseconds as `u64`.
 
+pub mod clock;
 mod control;
+mod frames;
 mod limits;
 mod message;
 mod motion;
@@ -15,10 +17,13 @@ mod odometry;
 mod panorama;
 mod scan;
 mod sensor;
+mod sensor_model;
 mod status;
 mod trace;
 
+pub use clock::{monotonic_ns, Clock, MonotonicClock, NoClock};
 pub use control::{MotorCommand, PolicyId, UncertaintyProfile};
+pub use frames::RigidTransform;
 pub use limits::*;
 pub use message::{Message, MessageKind, ALL_TOPICS};
 pub use motion::{Encoder, Imu};
@@ -26,6 +31,10 @@ pub use odometry::{GroundTruth, Odometry, RegisteredScan, WorldPoint};
 pub use panorama::Panorama;
 pub use scan::{scan_flags, LidarScan, ScanPoint};
 pub use sensor::{AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint};
+pub use sensor_model::{
+    FieldOfView, Mounting, ScanPattern, SensorModel, SensorModelError, SensorSettings,
+    SENSOR_PRESETS,
+};
 pub use status::{ServiceName32, ServiceStatus};
 pub use trace::{Stage, Trace, STAGE_COUNT};
 

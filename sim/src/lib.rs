@@ -6,16 +6,16 @@
 //! own instant; the IMU and encoder are synthesised from the same trajectory. Everything is
 //! deterministic from a seed.
 
+pub mod flight_plan;
 pub mod import;
 pub mod lidar;
 pub mod motion;
 pub mod open_loop;
-pub mod pose;
 pub mod raycast;
 pub mod rng;
 pub mod scene;
 mod simulator;
 
-pub use pose::Pose;
+pub use flight_plan::{FlightPlan, FlightPlanError, START_NS};
 pub use rng::SimRng;
 pub use simulator::{SensorFrame, Sim, SimConfig, SimError};

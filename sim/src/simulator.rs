@@ -5,22 +5,23 @@
 use std::sync::Arc;
 
 use aeos_types::{
-    AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint, PACKET_MAX_POINTS,
+    AccelUnit, GroundTruth, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint,
+    RigidTransform, SensorModel, PACKET_MAX_POINTS,
 };
 use glam::DVec3;
 use rayon::prelude::*;
 
-use crate::lidar::{LidarModel, SensorKind};
+use crate::lidar;
 use crate::motion::{EncoderSynth, ImuNoise, ImuSynth, Motor, MotorLimits, Trajectory};
 use crate::scene::Scene;
-use crate::{Pose, SimRng};
+use crate::SimRng;
 
 /// How a simulation runs. Defaults: Mid-360 tilted, 10 Hz scans in packets of 2,000
 /// returns, IMU at 200 Hz with Mid-360-class noise, encoder at 400 Hz with 4096 ticks,
 /// motor limits of `MotorLimits::default()`, rotor starting at rest.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimConfig {
-    pub sensor: SensorKind,
+    pub sensor: SensorModel,
     pub seed: u64,
     pub scan_period_ns: u64,
     pub packet_points: usize,
@@ -32,12 +33,15 @@ pub struct SimConfig {
     pub initial_rotor_speed: f64,
     /// Cast each scan with rayon over the available cores.
     pub parallel: bool,
+    /// Join the trajectory at this sensor time instead of its start (rounded up to a whole
+    /// scan period after the start, so that scans stay aligned to the period).
+    pub start_ns: Option<u64>,
 }
 
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
-            sensor: SensorKind::Mid360Tilted,
+            sensor: SensorModel::mid360_tilted(),
             seed: 1,
             scan_period_ns: 100_000_000,
             packet_points: 2_000,
@@ -48,6 +52,7 @@ impl Default for SimConfig {
             motor: MotorLimits::default(),
             initial_rotor_speed: 0.0,
             parallel: false,
+            start_ns: None,
         }
     }
 }
@@ -84,7 +89,7 @@ pub struct SensorFrame {
     /// Sensor time at the end of the frame.
     pub end_ns: u64,
     /// `world_from_body` at the end of the frame, and the body's world velocity there.
-    pub ground_truth: Pose,
+    pub ground_truth: RigidTransform,
     pub velocity: DVec3,
     pub rotor_angle: f64,
     pub rotor_speed: f64,
@@ -94,13 +99,24 @@ impl SensorFrame {
     pub fn packets(&self) -> impl Iterator<Item = &LidarPacket> {
         self.packets[..self.packet_count].iter().map(|p| &**p)
     }
+
+    /// The `sim/ground_truth` message at the frame's end (trace stamps left to the caller).
+    pub fn write_ground_truth(&self, truth: &mut GroundTruth) {
+        truth.trace.origin_time_ns = self.end_ns;
+        truth.trace.seq = self.end_ns / 100_000_000;
+        truth.time_ns = self.end_ns;
+        truth.position = self.ground_truth.translation.to_array();
+        truth.orientation = self.ground_truth.rotation.to_array();
+        truth.velocity = self.velocity.to_array();
+        truth.rotor_angle = self.rotor_angle;
+        truth.rotor_speed = self.rotor_speed;
+    }
 }
 
 /// A flight through a scene with a LiDAR on a rotor.
 pub struct Sim {
     scene: Arc<Scene>,
     trajectory: Trajectory,
-    model: LidarModel,
     config: SimConfig,
     motor: Motor,
     imu: ImuSynth,
@@ -147,8 +163,29 @@ impl Sim {
             }
         }
         check_trajectory(&scene, &trajectory)?;
-        let model = LidarModel::of(config.sensor);
-        let start = trajectory.start_ns();
+        config.sensor.validate().map_err(|e| SimError::Config {
+            field: "sensor",
+            reason: e.to_string(),
+        })?;
+        let origin = trajectory.start_ns();
+        let start = match config.start_ns {
+            None => origin,
+            Some(at) => {
+                let period = config.scan_period_ns;
+                let start = origin + at.saturating_sub(origin).div_ceil(period) * period;
+                if start + period > trajectory.end_ns() {
+                    return Err(SimError::Config {
+                        field: "start_ns",
+                        reason: format!(
+                            "{at} ns leaves less than one scan of the trajectory ({origin} .. {} ns)",
+                            trajectory.end_ns()
+                        ),
+                    });
+                }
+                start
+            }
+        };
+        let first_point = ((start - origin) as f64 / config.sensor.point_period_ns()).ceil() as u64;
         let mut motor = Motor::new(config.motor, 0.0, start);
         motor.command(start, config.initial_rotor_speed);
         let rng = SimRng::new(config.seed);
@@ -157,10 +194,9 @@ impl Sim {
             encoder: EncoderSynth::new(config.encoder_ticks),
             scene,
             trajectory,
-            model,
             motor,
             time_ns: start,
-            next_point: 0,
+            next_point: first_point,
             next_imu_ns: start,
             next_encoder_ns: start,
             sequences: [0; 3],
@@ -171,8 +207,9 @@ impl Sim {
 
     /// A frame with buffers sized for this simulation.
     pub fn new_frame(&self) -> SensorFrame {
-        let points =
-            (self.config.scan_period_ns as f64 / self.model.point_period_ns()).ceil() as usize + 1;
+        let points = (self.config.scan_period_ns as f64 / self.config.sensor.point_period_ns())
+            .ceil() as usize
+            + 1;
         let packets = points.div_ceil(self.config.packet_points) + 1;
         let per = |rate: f64| (self.config.scan_period_ns as f64 * 1e-9 * rate).ceil() as usize + 2;
         SensorFrame {
@@ -183,7 +220,7 @@ impl Sim {
             imu: Vec::with_capacity(per(self.config.imu_rate_hz)),
             encoder: Vec::with_capacity(per(self.config.encoder_rate_hz)),
             end_ns: self.time_ns,
-            ground_truth: Pose::IDENTITY,
+            ground_truth: RigidTransform::IDENTITY,
             velocity: DVec3::ZERO,
             rotor_angle: 0.0,
             rotor_speed: 0.0,
@@ -202,8 +239,8 @@ impl Sim {
         &self.scene
     }
 
-    pub fn model(&self) -> &LidarModel {
-        &self.model
+    pub fn model(&self) -> &SensorModel {
+        &self.config.sensor
     }
 
     /// The rotor angle (unwrapped) at a time within the last simulated frame.
@@ -291,7 +328,7 @@ impl Sim {
     /// Every return whose time falls in [start, end), each cast at the body pose and rotor
     /// angle of its own instant.
     fn cast_packets(&mut self, end: u64, out: &mut SensorFrame) {
-        let period = self.model.point_period_ns();
+        let period = self.config.sensor.point_period_ns();
         let origin_ns = self.trajectory.start_ns();
         let first = self.next_point;
         let last = (((end - origin_ns) as f64) / period).ceil() as u64;
@@ -321,10 +358,10 @@ impl Sim {
     /// encoder's 1.5 mrad step, and it saves a spline and a motor evaluation per return.
     fn cast_into(&self, first_index: u64, packet_ns: u64, points: &mut [RawLidarPoint]) {
         const POSE_RUN: usize = 250;
-        let period = self.model.point_period_ns();
+        let period = self.config.sensor.point_period_ns();
         let origin_ns = self.trajectory.start_ns();
         let (model, trajectory, motor, geometry) = (
-            &self.model,
+            &self.config.sensor,
             &self.trajectory,
             &self.motor,
             &self.scene.geometry,
@@ -334,7 +371,7 @@ impl Sim {
         let world_from_lidar_at = |t: u64| {
             trajectory
                 .pose_at(t)
-                .compose(&model.body_from_lidar(motor.angle_at(t)))
+                .compose(&model.mounting.body_from_lidar(motor.angle_at(t)))
         };
         let cast_run = |(run, slots): (usize, &mut [RawLidarPoint])| {
             let first = first_index + (run * POSE_RUN) as u64;
@@ -347,11 +384,11 @@ impl Sim {
                 let f = (t - t_a) as f64 / span;
                 let rotation = pose_a.rotation.lerp(pose_b.rotation, f).normalize();
                 let origin = pose_a.translation.lerp(pose_b.translation, f);
-                let direction = model.direction(index);
-                let hit = geometry.cast(origin, rotation * direction, 1e-3, model.max_range);
-                let range = hit.map(|h| h.range + model.range_sigma * noise.sample(index));
+                let direction = lidar::direction(model, index);
+                let hit = geometry.cast(origin, rotation * direction, 1e-3, model.max_range_m);
+                let range = hit.map(|h| h.range + model.range_sigma_m * noise.sample(index));
                 let p = match range {
-                    Some(r) if r >= model.min_range && r <= model.max_range => direction * r,
+                    Some(r) if r >= model.min_range_m && r <= model.max_range_m => direction * r,
                     _ => DVec3::ZERO,
                 };
                 *slot = RawLidarPoint {

@@ -55,7 +55,7 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
                     map: None,
                     trajectory: None,
                     motion: None,
-                    sensor: run.sensor.to_string(),
+                    sensor: Some(run.sensor.to_string()),
                     seed,
                 };
                 let dir = run

@@ -7,14 +7,16 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use aeos_ingest::{Ingest, IngestConfig};
-use aeos_lio::deskew::Extrinsics;
 use aeos_replay::{FlightLog, MessageBuf, TimeOrdered};
 use aeos_sim::motion::write_tum;
-use aeos_sim::Pose;
-use aeos_types::{Encoder, GroundTruth, LidarPacket, LidarScan, MessageKind, RawEncoder};
+use aeos_types::{
+    Encoder, GroundTruth, LidarPacket, LidarScan, MessageKind, Mounting, RawEncoder, RigidTransform,
+};
 use anyhow::Context;
-use clap::{Args, ValueEnum};
-use glam::{DQuat, DVec3};
+use clap::Args;
+use glam::DVec3;
+
+use crate::commands::log_sensor::SensorOverride;
 
 #[derive(Debug, Args)]
 pub struct ExportScansArgs {
@@ -23,31 +25,15 @@ pub struct ExportScansArgs {
     /// Where to write scans/NNNNNN.bin, times.txt and groundtruth.tum.
     #[arg(long)]
     pub out: PathBuf,
-    /// The LiDAR's mounting on the rotor.
-    #[arg(long, value_enum, default_value_t = SensorArg::Mid360Tilted)]
-    pub sensor: SensorArg,
-}
-
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum SensorArg {
-    Mid360Tilted,
-    Narrow70,
-}
-
-impl SensorArg {
-    fn extrinsics(self) -> Extrinsics {
-        match self {
-            SensorArg::Mid360Tilted => Extrinsics::mid360_tilted(),
-            SensorArg::Narrow70 => Extrinsics::narrow70(),
-        }
-    }
+    #[command(flatten)]
+    pub sensor: SensorOverride,
 }
 
 /// Writes each scan as little-endian f32 rows (x, y, z, t): the point in the body frame at
 /// its own rotor angle (no motion deskew) and its time in seconds after the scan start.
 struct ScanWriter {
     scans_dir: PathBuf,
-    extrinsics: Extrinsics,
+    mounting: Mounting,
     end_times_s: Vec<f64>,
     points: u64,
     bytes: Vec<u8>,
@@ -59,7 +45,7 @@ impl ScanWriter {
         for point in scan.points() {
             let lidar = DVec3::new(f64::from(point.x), f64::from(point.y), f64::from(point.z));
             let body = self
-                .extrinsics
+                .mounting
                 .body_from_lidar(f64::from(point.rotor_angle))
                 .transform_point(lidar);
             let time_s = f64::from(point.offset_ns) * 1e-9;
@@ -104,7 +90,7 @@ pub fn run(args: ExportScansArgs) -> anyhow::Result<ExitCode> {
     let mut ingest = Ingest::new(IngestConfig::default())?;
     let mut writer = ScanWriter {
         scans_dir,
-        extrinsics: args.sensor.extrinsics(),
+        mounting: args.sensor.resolve(&log)?.mounting,
         end_times_s: Vec::new(),
         points: 0,
         bytes: Vec::new(),
@@ -112,7 +98,7 @@ pub fn run(args: ExportScansArgs) -> anyhow::Result<ExitCode> {
     let mut scan = bytemuck::zeroed_box::<LidarScan>();
     let mut encoder: Encoder = bytemuck::Zeroable::zeroed();
     let mut buf = MessageBuf::new(MessageKind::LidarPacket);
-    let mut truth: Vec<(f64, Pose)> = Vec::new();
+    let mut truth: Vec<(f64, RigidTransform)> = Vec::new();
     let mut problems = 0u64;
     let kinds = [
         MessageKind::LidarPacket,
@@ -138,10 +124,9 @@ pub fn run(args: ExportScansArgs) -> anyhow::Result<ExitCode> {
                 .map_or(Ok(()), |packet| ingest.push_packet(packet)),
             MessageKind::GroundTruth => {
                 if let Some(t) = buf.view::<GroundTruth>() {
-                    let [x, y, z, w] = t.orientation;
                     truth.push((
                         t.time_ns as f64 * 1e-9,
-                        Pose::new(DQuat::from_xyzw(x, y, z, w), DVec3::from(t.position)),
+                        RigidTransform::from_position_xyzw(t.position, t.orientation),
                     ));
                 }
                 Ok(())

@@ -3,15 +3,17 @@ use std::process::ExitCode;
 
 use aeos_bench::ape::{ape, Alignment};
 use aeos_ingest::IngestConfig;
-use aeos_lio::odometry::LioConfig;
 use aeos_pipeline::{ChainError, OdometryChain, OdometryOutput};
 use aeos_replay::{FlightLog, MessageBuf, TimeOrdered};
 use aeos_sim::motion::{write_tum, TumSample};
-use aeos_sim::Pose;
-use aeos_types::{GroundTruth, LidarPacket, MessageKind, RawEncoder, RawImu};
+use aeos_types::{
+    GroundTruth, LidarPacket, MessageKind, NoClock, RawEncoder, RawImu, RigidTransform,
+};
 use anyhow::Context;
 use clap::Args;
-use glam::{DQuat, DVec3};
+
+use crate::commands::log_sensor::SensorOverride;
+use crate::onboard_config::OnboardConfig;
 
 #[derive(Debug, Args)]
 pub struct LioArgs {
@@ -20,6 +22,12 @@ pub struct LioArgs {
     /// Where to write estimate.tum (and groundtruth.tum when the log has the truth).
     #[arg(long, default_value = "out/lio")]
     pub out: PathBuf,
+    #[command(flatten)]
+    pub sensor: SensorOverride,
+    /// Onboard configuration whose `[lio]` settings are used (default: config/onboard.toml
+    /// if present); the sensor comes from the log.
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 /// Runs ingest and LIO over a recorded flight in log-time order, like the pipeline would.
@@ -27,10 +35,12 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     let log = FlightLog::open(&args.file)?;
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
-    let mut chain = OdometryChain::new(IngestConfig::default(), LioConfig::default())?;
+    let sensor = args.sensor.resolve(&log)?;
+    let (config, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
+    let mut chain = OdometryChain::new(IngestConfig::default(), config.lio.to_config(&sensor)?)?;
     let mut buf = MessageBuf::new(MessageKind::LidarPacket);
-    let mut estimate: Vec<(f64, Pose)> = Vec::new();
-    let mut truth: Vec<(f64, Pose)> = Vec::new();
+    let mut estimate: Vec<(f64, RigidTransform)> = Vec::new();
+    let mut truth: Vec<(f64, RigidTransform)> = Vec::new();
     let mut problems = 0u64;
     let mut skipped_scans = 0u64;
     let kinds = [
@@ -41,8 +51,7 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     ];
     let mut on_scan = |out: OdometryOutput<'_>| match out.result {
         Ok((_, odometry, _)) => {
-            let [x, y, z, w] = odometry.orientation;
-            let pose = Pose::new(DQuat::from_xyzw(x, y, z, w), DVec3::from(odometry.position));
+            let pose = RigidTransform::from_position_xyzw(odometry.position, odometry.orientation);
             estimate.push((odometry.time_ns as f64 * 1e-9, pose));
         }
         Err(e) => {
@@ -67,15 +76,14 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
             MessageKind::RawEncoder => buf
                 .view::<RawEncoder>()
                 .map_or(Ok(()), |raw| chain.push_raw_encoder(raw).map(|_| ())),
-            MessageKind::LidarPacket => buf
-                .view::<LidarPacket>()
-                .map_or(Ok(()), |packet| chain.push_packet(packet, &mut on_scan)),
+            MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
+                chain.push_packet(packet, &NoClock, &mut on_scan)
+            }),
             MessageKind::GroundTruth => {
                 if let Some(t) = buf.view::<GroundTruth>() {
-                    let [x, y, z, w] = t.orientation;
                     truth.push((
                         t.time_ns as f64 * 1e-9,
-                        Pose::new(DQuat::from_xyzw(x, y, z, w), DVec3::from(t.position)),
+                        RigidTransform::from_position_xyzw(t.position, t.orientation),
                     ));
                 }
                 Ok(())
@@ -87,7 +95,7 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
             problems += 1;
         }
     }
-    chain.finish(&mut on_scan);
+    chain.finish(&NoClock, &mut on_scan);
     problems += skipped_scans;
     let estimate_path = args.out.join("estimate.tum");
     write_tum(&estimate_path, &estimate)?;
@@ -99,7 +107,7 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     if !truth.is_empty() {
         let truth_path = args.out.join("groundtruth.tum");
         write_tum(&truth_path, &truth)?;
-        let as_samples = |poses: &[(f64, Pose)]| -> Vec<TumSample> {
+        let as_samples = |poses: &[(f64, RigidTransform)]| -> Vec<TumSample> {
             poses
                 .iter()
                 .map(|(t, p)| TumSample {

@@ -20,6 +20,10 @@ pub struct RecordArgs {
     /// Leave out the Foxglove viewing channels (raw channels only).
     #[arg(long)]
     pub no_views: bool,
+    /// Onboard configuration whose `[sensor]` the log records as the sensor model (default:
+    /// config/onboard.toml if present, else the default sensor).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
     /// Seconds between chunk flushes: the most a killed recorder can lose.
     #[arg(long, default_value_t = 1.0)]
     pub flush_every_s: f64,
@@ -44,12 +48,16 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
             args.flush_every_s
         );
     }
+    let (config, _) =
+        crate::onboard_config::OnboardConfig::load_or_default(args.config.as_deref())?;
+    let sensor = config.sensor_model()?;
     let bus = Bus::open(BusConfig::from_env(), "record")?;
     let options = RecordOptions {
         out: args.out,
         topics,
         writer: WriterOptions {
             foxglove_views: !args.no_views,
+            sensor: Some(sensor),
             ..WriterOptions::default()
         },
         flush_every: Duration::from_secs_f64(args.flush_every_s),

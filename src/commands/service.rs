@@ -40,15 +40,19 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             if config.supervisor.pin_lio_threads {
                 pin_lio_threads();
             }
-            crate::services::lio::run(&bus, config.lio.to_config()?)?
+            let sensor = config.sensor_model()?;
+            crate::services::lio::run(&bus, config.lio.to_config(&sensor)?)?
         }
         ServiceName::Panorama => crate::services::panorama::run(&bus, config.panorama)?,
         ServiceName::Uncertainty => {
-            let fov = crate::onboard_config::sensor_fov(&config.lio.sensor)?;
+            let fov = aeos_uncertainty::SensorFov::of(&config.sensor_model()?);
             crate::services::uncertainty::run(&bus, config.uncertainty, fov)?
         }
         ServiceName::Controller => crate::services::controller::run(&bus, config.controller)?,
-        ServiceName::Sim => crate::services::sim::run(&bus, config.sim)?,
+        ServiceName::Sim => {
+            let sensor = config.sensor_model()?;
+            crate::services::sim::run(&bus, config.sim, sensor)?
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

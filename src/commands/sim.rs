@@ -3,20 +3,16 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use aeos_replay::{FlightWriter, MessageBuf, WriterOptions};
-use aeos_sim::import::{read_map, voxel_downsample, write_ply};
-use aeos_sim::lidar::SensorKind;
-use aeos_sim::motion::{follow_speed_profile, read_tum, Trajectory};
+use aeos_sim::import::{read_map, write_ply};
+use aeos_sim::motion::Trajectory;
 use aeos_sim::open_loop::OpenLoopPolicy;
 use aeos_sim::scene::{Scene, SceneKind};
-use aeos_sim::{Sim, SimConfig, SimRng};
-use aeos_types::{GroundTruth, MessageKind};
+use aeos_sim::{FlightPlan, Sim, SimConfig, SimRng, START_NS};
+use aeos_types::{GroundTruth, MessageKind, SensorModel, SensorSettings};
 use anyhow::Context;
 use clap::{Args, Subcommand};
 use glam::DVec3;
 use indicatif::{ProgressBar, ProgressStyle};
-
-/// Flights start at this sensor time, so that no time is near zero.
-pub const START_NS: u64 = 1_000_000_000_000;
 
 #[derive(Debug, Subcommand)]
 pub enum SimCommand {
@@ -83,65 +79,37 @@ pub struct FlightArgs {
     /// real UAV's in ../shared/data/trajectories/ctu_*.txt.
     #[arg(long, conflicts_with = "map")]
     pub motion: Option<PathBuf>,
-    /// mid360-tilted or narrow70.
-    #[arg(long, default_value = "mid360-tilted")]
-    pub sensor: String,
+    /// mid360-tilted or narrow70 (default: the configuration's [sensor], else mid360-tilted).
+    #[arg(long)]
+    pub sensor: Option<String>,
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
 }
 
 impl FlightArgs {
-    pub fn sensor(&self) -> anyhow::Result<SensorKind> {
-        SensorKind::from_name(&self.sensor).with_context(|| {
-            format!(
-                "unknown sensor {:?} (known: mid360-tilted, narrow70)",
-                self.sensor
-            )
-        })
+    /// The sensor to fly: the `--sensor` preset if given, else `configured`.
+    pub fn sensor_model(&self, configured: &SensorSettings) -> anyhow::Result<SensorModel> {
+        match &self.sensor {
+            Some(name) => SensorModel::preset(name).context("--sensor"),
+            None => configured.to_model().context("[sensor]"),
+        }
+    }
+
+    /// What to fly.
+    pub fn plan(&self) -> FlightPlan {
+        FlightPlan {
+            scene: self.scene.clone(),
+            map: self.map.clone(),
+            trajectory: self.trajectory.clone(),
+            motion: self.motion.clone(),
+            seed: self.seed,
+        }
     }
 
     /// The scene and the trajectory to fly.
     pub fn load(&self) -> anyhow::Result<(Arc<Scene>, Trajectory)> {
-        match (&self.scene, &self.map, &self.trajectory) {
-            (_, Some(map), Some(trajectory)) => load_map_flight(map, trajectory),
-            (name, None, _) => {
-                let name = name.as_deref().unwrap_or("road-tunnel");
-                let scene = Scene::by_name(name, self.seed)?;
-                let trajectory = match &self.motion {
-                    None => Trajectory::along_path(&scene.path, scene.speed, 1.0, START_NS)
-                        .with_context(|| format!("cannot plan a flight through {name}"))?,
-                    Some(log) => {
-                        let logged = Trajectory::from_tum(&read_tum(log)?).with_context(|| {
-                            format!("cannot read the motion of {}", log.display())
-                        })?;
-                        follow_speed_profile(&logged, &scene.path, START_NS, 0.5).with_context(
-                            || format!("cannot fly {name} with the motion of {}", log.display()),
-                        )?
-                    }
-                };
-                Ok((Arc::new(scene), trajectory))
-            }
-            (_, Some(_), None) => anyhow::bail!("--map needs --trajectory"),
-        }
+        Ok(self.plan().load()?)
     }
-}
-
-fn load_map_flight(map: &Path, trajectory: &Path) -> anyhow::Result<(Arc<Scene>, Trajectory)> {
-    let points = read_map(map)?;
-    let samples = read_tum(trajectory)?;
-    let flight = Trajectory::from_tum(&samples)
-        .with_context(|| format!("cannot fly the trajectory {}", trajectory.display()))?;
-    let mut map_points = points;
-    map_points.points = voxel_downsample(&map_points.points, 0.1);
-    let path: Vec<DVec3> = samples.iter().map(|s| s.position).collect();
-    let seconds = (flight.end_ns() - flight.start_ns()) as f64 * 1e-9;
-    let speed = (flight.length_m() / seconds.max(1e-3)).max(0.1);
-    let name = map
-        .file_stem()
-        .map(|s| s.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let scene = Scene::from_point_map(&name, &map_points, path, speed)?;
-    Ok((Arc::new(scene), flight))
 }
 
 pub fn run(command: SimCommand) -> anyhow::Result<ExitCode> {
@@ -241,7 +209,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
             let world_from_lidar = sim
                 .trajectory()
                 .pose_at(t)
-                .compose(&sim.model().body_from_lidar(sim.rotor_angle_at(t)));
+                .compose(&sim.model().mounting.body_from_lidar(sim.rotor_angle_at(t)));
             let world =
                 world_from_lidar.transform_point(DVec3::new(p.x as f64, p.y as f64, p.z as f64));
             points.push((world, (t - start) as f64 / period));
@@ -261,7 +229,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
 }
 
 fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
-    let sensor = args.flight.sensor()?;
+    let sensor = args.flight.sensor_model(&SensorSettings::default())?;
     let policy = OpenLoopPolicy::from_name(&args.policy, 10.0).with_context(|| {
         format!(
             "unknown open-loop policy {:?} (known: fixed-slow, fixed-fast, random)",
@@ -270,7 +238,7 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
     })?;
     let (scene, trajectory) = args.flight.load()?;
     let config = SimConfig {
-        sensor,
+        sensor: sensor.clone(),
         seed: args.flight.seed,
         parallel: args.parallel,
         ..SimConfig::default()
@@ -285,7 +253,11 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create {}", parent.display()))?;
     }
-    let mut writer = FlightWriter::create(&args.out, WriterOptions::default())?;
+    let options = WriterOptions {
+        sensor: Some(sensor.clone()),
+        ..WriterOptions::default()
+    };
+    let mut writer = FlightWriter::create(&args.out, options)?;
     let mut frame = sim.new_frame();
     let mut buf = MessageBuf::new(MessageKind::LidarPacket);
     let mut rng = SimRng::new(args.flight.seed).fork(99);
@@ -314,7 +286,7 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
         scene.name,
         scans as f64 / 10.0,
         policy.name(),
-        sensor.name(),
+        sensor.name,
         args.out.display()
     );
     Ok(ExitCode::SUCCESS)
@@ -343,21 +315,10 @@ pub fn write_frame(
     }
     buf.fill(MessageKind::GroundTruth, &[]);
     if let Some(truth) = buf.view_mut::<GroundTruth>() {
-        fill_ground_truth(truth, frame);
+        frame.write_ground_truth(truth);
     }
     writer.write(buf, 0)?;
     Ok(())
-}
-
-pub fn fill_ground_truth(truth: &mut GroundTruth, frame: &aeos_sim::SensorFrame) {
-    truth.trace.origin_time_ns = frame.end_ns;
-    truth.trace.seq = frame.end_ns / 100_000_000;
-    truth.time_ns = frame.end_ns;
-    truth.position = frame.ground_truth.translation.to_array();
-    truth.orientation = frame.ground_truth.rotation.to_array();
-    truth.velocity = frame.velocity.to_array();
-    truth.rotor_angle = frame.rotor_angle;
-    truth.rotor_speed = frame.rotor_speed;
 }
 
 /// Scenes by name (all eight when `names` is empty); an unknown name lists the known ones.

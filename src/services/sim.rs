@@ -5,7 +5,8 @@ use aeos_sim::{Sim, SimConfig};
 use aeos_types::{GroundTruth, LidarPacket, Message, MotorCommand, RawEncoder, RawImu, Stage};
 use serde::{Deserialize, Serialize};
 
-use crate::commands::sim::{fill_ground_truth, FlightArgs};
+use aeos_sim::FlightPlan;
+use aeos_types::SensorModel;
 
 /// `[sim]` of the onboard configuration: what `aeos service sim` flies.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -13,8 +14,6 @@ use crate::commands::sim::{fill_ground_truth, FlightArgs};
 pub struct SimServiceConfig {
     /// A generated scene (default "road-tunnel").
     pub scene: String,
-    /// mid360-tilted (default) or narrow70.
-    pub sensor: String,
     pub seed: u64,
     /// Time factor against real time (default 1.0).
     pub speed: f64,
@@ -34,7 +33,6 @@ impl Default for SimServiceConfig {
     fn default() -> Self {
         Self {
             scene: "road-tunnel".to_string(),
-            sensor: "mid360-tilted".to_string(),
             seed: 1,
             speed: 1.0,
             initial_rotor_speed: 8.0,
@@ -48,24 +46,23 @@ impl Default for SimServiceConfig {
 
 /// The simulator as a process: publishes `sensor/*` and `sim/ground_truth` on the sensors'
 /// own schedule, and turns the rotor as `control/motor` says.
-pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
+pub fn run(bus: &Bus, config: SimServiceConfig, sensor: SensorModel) -> anyhow::Result<()> {
     if !(config.speed > 0.0 && config.speed.is_finite()) {
         anyhow::bail!(
             "[sim] speed must be a positive factor, got {}",
             config.speed
         );
     }
-    let flight = FlightArgs {
+    let flight = FlightPlan {
         scene: Some(config.scene.clone()),
         map: config.map.clone(),
         trajectory: config.trajectory.clone(),
         motion: config.motion.clone(),
-        sensor: config.sensor.clone(),
         seed: config.seed,
     };
     let (scene, trajectory) = flight.load()?;
     let sim_config = SimConfig {
-        sensor: flight.sensor()?,
+        sensor,
         seed: config.seed,
         initial_rotor_speed: config.initial_rotor_speed,
         ..SimConfig::default()
@@ -85,11 +82,7 @@ pub fn run(bus: &Bus, config: SimServiceConfig) -> anyhow::Result<()> {
     let t0 = sim.time_ns();
     let wall0 = monotonic_ns() + 100_000_000;
     let deadline = |t: u64| wall0 + ((t - t0) as f64 / config.speed) as u64;
-    tracing::info!(
-        "sim: flying {} with {}",
-        sim.scene().name,
-        sim.model().kind.name()
-    );
+    tracing::info!("sim: flying {} with {}", sim.scene().name, sim.model().name);
     let end_ns = config
         .duration_s
         .map_or(u64::MAX, |s| t0.saturating_add((s.max(0.0) * 1e9) as u64));
@@ -167,7 +160,7 @@ impl Outputs {
             }
         }
         let mut truth = self.truth.loan_zeroed()?;
-        fill_ground_truth(&mut truth, frame);
+        frame.write_ground_truth(&mut truth);
         truth.trace.stamp(Stage::Source, monotonic_ns());
         truth.send()?;
         Ok(())

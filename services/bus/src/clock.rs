@@ -1,17 +1,4 @@
-/// `CLOCK_MONOTONIC` in nanoseconds: the clock of every [`aeos_types::Trace`] stamp, the same
-/// in all processes of one machine.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: clock_gettime writes into the timespec we own; CLOCK_MONOTONIC always exists on
-    // Linux, so the call cannot fail.
-    unsafe {
-        libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts);
-    }
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
-}
+pub use aeos_types::monotonic_ns;
 
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (an absolute time: no drift
 /// accumulates over a long schedule). Returns at once for a deadline in the past.

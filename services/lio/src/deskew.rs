@@ -11,108 +11,11 @@
 //! ```
 //!
 //! `T_WB(t)` comes from [`BodyMotion`], a short buffer of `world_from_body` poses (from the
-//! filter's IMU propagation) interpolated between its samples. Transforms are [`Iso3`]: a
-//! glam `DQuat` + `DVec3` pair, the same representation as the simulator's `Pose`.
+//! filter's IMU propagation) interpolated between its samples. Transforms are
+//! [`RigidTransform`], the one type the whole workspace uses.
 
-use aeos_types::{LidarScan, ScanPoint};
+use aeos_types::{LidarScan, Mounting, RigidTransform, ScanPoint};
 use glam::{DMat3, DQuat, DVec3};
-
-/// A rigid transform named by what it maps (`body_from_lidar.transform_point(p_lidar)`):
-/// a glam unit quaternion and a translation, `p -> rotation * p + translation`.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Iso3 {
-    pub rotation: DQuat,
-    pub translation: DVec3,
-}
-
-impl Iso3 {
-    pub const IDENTITY: Iso3 = Iso3 {
-        rotation: DQuat::IDENTITY,
-        translation: DVec3::ZERO,
-    };
-
-    pub const fn new(rotation: DQuat, translation: DVec3) -> Self {
-        Self {
-            rotation,
-            translation,
-        }
-    }
-
-    #[inline]
-    pub fn transform_point(&self, p: DVec3) -> DVec3 {
-        self.rotation * p + self.translation
-    }
-
-    #[inline]
-    pub fn transform_vector(&self, v: DVec3) -> DVec3 {
-        self.rotation * v
-    }
-
-    /// `self * other`: first `other`, then `self` (`a_from_c = a_from_b.compose(&b_from_c)`).
-    #[inline]
-    pub fn compose(&self, other: &Iso3) -> Iso3 {
-        Iso3 {
-            rotation: self.rotation * other.rotation,
-            translation: self.rotation * other.translation + self.translation,
-        }
-    }
-
-    #[inline]
-    pub fn inverse(&self) -> Iso3 {
-        let rotation = self.rotation.inverse();
-        Iso3 {
-            rotation,
-            translation: -(rotation * self.translation),
-        }
-    }
-
-    pub fn is_finite(&self) -> bool {
-        self.rotation.is_finite() && self.translation.is_finite()
-    }
-}
-
-/// The extrinsics of the sensor chain body <- motor base <- rotor(theta) <- LiDAR (the same
-/// numbers as the simulator's `LidarModel`; a config later).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Extrinsics {
-    /// Where the motor base sits on the body.
-    pub body_from_motor_base: Iso3,
-    /// How the LiDAR sits on the rotor (the rotor turns about the motor base's z axis).
-    pub rotor_from_lidar: Iso3,
-}
-
-impl Extrinsics {
-    /// `body_from_lidar` at rotor angle `rotor_angle` (rad):
-    /// `body_from_motor_base * Rz(rotor_angle) * rotor_from_lidar`.
-    pub fn body_from_lidar(&self, rotor_angle: f64) -> Iso3 {
-        let rotor = Iso3::new(DQuat::from_rotation_z(rotor_angle), DVec3::ZERO);
-        self.body_from_motor_base
-            .compose(&rotor)
-            .compose(&self.rotor_from_lidar)
-    }
-
-    /// The Livox Mid-360 mounting of `aeos_sim::lidar::LidarModel::mid360_tilted`: the motor
-    /// base 8 cm below the body origin, the sensor 6 cm up the rotor axis, tilted 30 deg
-    /// about x.
-    pub fn mid360_tilted() -> Self {
-        Self {
-            body_from_motor_base: Iso3::new(DQuat::IDENTITY, DVec3::new(0.0, 0.0, -0.08)),
-            rotor_from_lidar: Iso3::new(
-                DQuat::from_rotation_x(30f64.to_radians()),
-                DVec3::new(0.0, 0.0, 0.06),
-            ),
-        }
-    }
-
-    /// The narrow 70 deg sensor of `aeos_sim::lidar::LidarModel::narrow70`: looking along
-    /// the rotor's x axis, 5 cm out from it and 4 cm up.
-    pub fn narrow70() -> Self {
-        Self {
-            body_from_motor_base: Iso3::new(DQuat::IDENTITY, DVec3::new(0.0, 0.0, -0.08)),
-            rotor_from_lidar: Iso3::new(DQuat::IDENTITY, DVec3::new(0.05, 0.0, 0.04)),
-        }
-    }
-}
 
 /// How many poses a [`BodyMotion`] holds (a 0.1 s scan at a 200 Hz propagation needs 21).
 pub const BODY_MOTION_CAPACITY: usize = 64;
@@ -140,7 +43,7 @@ pub enum BodyMotionError {
 #[derive(Debug, Clone)]
 pub struct BodyMotion {
     times: [u64; BODY_MOTION_CAPACITY],
-    poses: [Iso3; BODY_MOTION_CAPACITY],
+    poses: [RigidTransform; BODY_MOTION_CAPACITY],
     len: usize,
 }
 
@@ -154,14 +57,18 @@ impl BodyMotion {
     pub fn new() -> Self {
         Self {
             times: [0; BODY_MOTION_CAPACITY],
-            poses: [Iso3::IDENTITY; BODY_MOTION_CAPACITY],
+            poses: [RigidTransform::IDENTITY; BODY_MOTION_CAPACITY],
             len: 0,
         }
     }
 
     /// Appends `world_from_body` at `time_ns`. Times must strictly increase; the pose must be
     /// finite with a unit quaternion (within 1e-6).
-    pub fn push(&mut self, time_ns: u64, world_from_body: Iso3) -> Result<(), BodyMotionError> {
+    pub fn push(
+        &mut self,
+        time_ns: u64,
+        world_from_body: RigidTransform,
+    ) -> Result<(), BodyMotionError> {
         if self.len == BODY_MOTION_CAPACITY {
             return Err(BodyMotionError::Full);
         }
@@ -199,7 +106,7 @@ impl BodyMotion {
     }
 
     /// The samples as `(time_ns, world_from_body)`.
-    pub fn samples(&self) -> impl Iterator<Item = (u64, Iso3)> + '_ {
+    pub fn samples(&self) -> impl Iterator<Item = (u64, RigidTransform)> + '_ {
         self.times[..self.len]
             .iter()
             .copied()
@@ -209,7 +116,7 @@ impl BodyMotion {
     /// `world_from_body` at `time_ns`: a sample exactly at a sample time, interpolated
     /// between samples, extrapolated from the nearest two outside them (held with one
     /// sample). `None` when there are no samples.
-    pub fn pose_at(&self, time_ns: u64) -> Option<Iso3> {
+    pub fn pose_at(&self, time_ns: u64) -> Option<RigidTransform> {
         let mut cache = SegmentCache::default();
         self.pose_at_cached(time_ns, &mut cache)
             .map(|(pose, _)| pose)
@@ -222,7 +129,11 @@ impl BodyMotion {
 
     /// [`BodyMotion::pose_at`] with the interval's precomputation cached across calls (points
     /// of a scan come in time order), and whether the pose was extrapolated.
-    fn pose_at_cached(&self, time_ns: u64, cache: &mut SegmentCache) -> Option<(Iso3, bool)> {
+    fn pose_at_cached(
+        &self,
+        time_ns: u64,
+        cache: &mut SegmentCache,
+    ) -> Option<(RigidTransform, bool)> {
         let times = &self.times[..self.len];
         let n = times.len();
         if n == 0 {
@@ -266,7 +177,7 @@ struct SegmentCache {
 }
 
 impl SegmentCache {
-    fn new(index: usize, t0: u64, t1: u64, a: &Iso3, b: &Iso3) -> Self {
+    fn new(index: usize, t0: u64, t1: u64, a: &RigidTransform, b: &RigidTransform) -> Self {
         let mut delta = a.rotation.inverse() * b.rotation;
         if delta.w < 0.0 {
             delta = -delta; // the short way
@@ -283,9 +194,9 @@ impl SegmentCache {
     }
 
     #[inline]
-    fn pose(&self, time_ns: u64) -> Iso3 {
+    fn pose(&self, time_ns: u64) -> RigidTransform {
         let s = (time_ns as i128 - self.t0 as i128) as f64 * self.inv_dt;
-        Iso3::new(
+        RigidTransform::new(
             self.q0 * DQuat::from_scaled_axis(self.omega * s),
             self.p0 + self.dp * s,
         )
@@ -336,7 +247,7 @@ pub struct DeskewStats {
 pub fn deskew(
     scan: &LidarScan,
     motion: &BodyMotion,
-    extrinsics: &Extrinsics,
+    extrinsics: &Mounting,
     reference_ns: u64,
     out: &mut Vec<DVec3>,
 ) -> DeskewStats {
@@ -353,7 +264,7 @@ pub fn deskew(
 pub fn deskew_in_two(
     scan: &LidarScan,
     motion: &BodyMotion,
-    extrinsics: &Extrinsics,
+    extrinsics: &Mounting,
     reference_ns: u64,
     out: &mut Vec<DVec3>,
     second_half: &mut Vec<DVec3>,
@@ -380,7 +291,7 @@ pub fn deskew_in_two(
 /// Everything a scan's points share on their way to the body frame at the reference.
 struct DeskewChain<'a> {
     motion: &'a BodyMotion,
-    extrinsics: &'a Extrinsics,
+    extrinsics: &'a Mounting,
     start_time_ns: u64,
     /// T_WB(ref)^-1 as a rotation and the body origin at ref, so that large world
     /// coordinates cancel before they are rotated.
@@ -394,7 +305,7 @@ impl<'a> DeskewChain<'a> {
     fn new(
         scan: &LidarScan,
         motion: &'a BodyMotion,
-        extrinsics: &'a Extrinsics,
+        extrinsics: &'a Mounting,
         reference_ns: u64,
     ) -> Self {
         let reference = motion.pose_at_cached(reference_ns, &mut SegmentCache::default());
@@ -475,7 +386,7 @@ impl<'a> DeskewChain<'a> {
 fn exact_point(
     motion: &BodyMotion,
     reference: Option<(DQuat, DVec3)>,
-    extrinsics: &Extrinsics,
+    extrinsics: &Mounting,
     t_j: u64,
     p_motor_base: DVec3,
     cache: &mut SegmentCache,
@@ -501,8 +412,8 @@ struct Affine {
     offset: DVec3,
 }
 
-impl From<Iso3> for Affine {
-    fn from(iso: Iso3) -> Self {
+impl From<RigidTransform> for Affine {
+    fn from(iso: RigidTransform) -> Self {
         Self {
             linear: DMat3::from_quat(iso.rotation),
             offset: iso.translation,
@@ -543,7 +454,7 @@ impl Knots {
     fn new(
         motion: &BodyMotion,
         (ref_from_world_rotation, world_origin_ref): (DQuat, DVec3),
-        extrinsics: &Extrinsics,
+        extrinsics: &Mounting,
         start_ns: u64,
         end_ns: u64,
     ) -> Option<Self> {
@@ -573,7 +484,7 @@ impl Knots {
         let mut at = [(Affine::ZERO, Affine::ZERO); KNOTS];
         for (k, &t) in times[..len].iter().enumerate() {
             let (world_from_body, _) = motion.pose_at_cached(t, &mut cache)?;
-            let ref_from_body = Iso3::new(
+            let ref_from_body = RigidTransform::new(
                 ref_from_world_rotation * world_from_body.rotation,
                 ref_from_world_rotation * (world_from_body.translation - world_origin_ref),
             );
@@ -675,8 +586,8 @@ mod tests {
         DVec3::new(p.x as f64, p.y as f64, p.z as f64)
     }
 
-    fn some_pose(k: f64) -> Iso3 {
-        Iso3::new(
+    fn some_pose(k: f64) -> RigidTransform {
+        RigidTransform::new(
             DQuat::from_euler(glam::EulerRot::ZYX, 0.3 + 0.2 * k, 0.05 * k, -0.04),
             DVec3::new(10.0 + 3.0 * k, -4.0 + 0.5 * k, 2.0 - 0.1 * k),
         )
@@ -684,7 +595,7 @@ mod tests {
 
     #[test]
     fn static_body_and_rotor_give_the_extrinsics_alone() {
-        let extrinsics = Extrinsics::mid360_tilted();
+        let extrinsics = aeos_types::SensorModel::mid360_tilted().mounting;
         let mut motion = BodyMotion::new();
         motion.push(1_000_000_000, some_pose(0.0)).unwrap();
         motion.push(1_100_000_000, some_pose(0.0)).unwrap();
@@ -720,7 +631,7 @@ mod tests {
         // A still body facing the wall x = 3 m (body frame); the rotor turns 1.5 turns during
         // the scan, so the LiDAR sees the wall only at some angles, each time from another
         // sensor orientation.
-        let extrinsics = Extrinsics::mid360_tilted();
+        let extrinsics = aeos_types::SensorModel::mid360_tilted().mounting;
         let mut motion = BodyMotion::new();
         let pose = some_pose(1.0);
         motion.push(0, pose).unwrap();
@@ -792,7 +703,7 @@ mod tests {
         let w = 2.0; // rad/s about z, 1 m/s along x
         for k in 0..3u64 {
             let t = k as f64 * 0.005;
-            let pose = Iso3::new(DQuat::from_rotation_z(w * t), DVec3::new(t, 0.0, 0.0));
+            let pose = RigidTransform::new(DQuat::from_rotation_z(w * t), DVec3::new(t, 0.0, 0.0));
             motion.push(k * 5_000_000, pose).unwrap();
         }
         for t_ns in [20_000_000u64, 50_000_000] {
@@ -810,7 +721,7 @@ mod tests {
 
     #[test]
     fn extrapolated_and_nonfinite_points_are_counted_not_lost() {
-        let extrinsics = Extrinsics::mid360_tilted();
+        let extrinsics = aeos_types::SensorModel::mid360_tilted().mounting;
         let mut motion = BodyMotion::new();
         motion.push(10_000_000, some_pose(0.0)).unwrap();
         motion.push(20_000_000, some_pose(0.1)).unwrap();
@@ -853,31 +764,31 @@ mod tests {
     #[test]
     fn push_rejects_bad_samples() {
         let mut motion = BodyMotion::new();
-        motion.push(10, Iso3::IDENTITY).unwrap();
+        motion.push(10, RigidTransform::IDENTITY).unwrap();
         assert!(matches!(
-            motion.push(10, Iso3::IDENTITY),
+            motion.push(10, RigidTransform::IDENTITY),
             Err(BodyMotionError::NotIncreasing { .. })
         ));
-        let nan = Iso3::new(DQuat::IDENTITY, DVec3::new(f64::NAN, 0.0, 0.0));
+        let nan = RigidTransform::new(DQuat::IDENTITY, DVec3::new(f64::NAN, 0.0, 0.0));
         assert!(matches!(
             motion.push(11, nan),
             Err(BodyMotionError::NonFinite { .. })
         ));
-        let long = Iso3::new(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0), DVec3::ZERO);
+        let long = RigidTransform::new(DQuat::from_xyzw(0.0, 0.0, 0.0, 2.0), DVec3::ZERO);
         assert!(matches!(
             motion.push(12, long),
             Err(BodyMotionError::NotUnit { .. })
         ));
         for k in 1..BODY_MOTION_CAPACITY as u64 {
-            motion.push(10 + k, Iso3::IDENTITY).unwrap();
+            motion.push(10 + k, RigidTransform::IDENTITY).unwrap();
         }
         assert_eq!(
-            motion.push(1_000, Iso3::IDENTITY),
+            motion.push(1_000, RigidTransform::IDENTITY),
             Err(BodyMotionError::Full)
         );
         motion.clear();
         assert!(motion.is_empty());
-        motion.push(0, Iso3::IDENTITY).unwrap();
+        motion.push(0, RigidTransform::IDENTITY).unwrap();
         assert_eq!(motion.len(), 1);
     }
 
@@ -898,12 +809,12 @@ mod tests {
     #[test]
     fn knots_match_the_exact_motion_of_a_fast_turn() {
         // 3 to 5 rad/s yaw and 2 m/s over a scan whose IMU samples are 5 ms apart.
-        let extrinsics = Extrinsics::mid360_tilted();
+        let extrinsics = aeos_types::SensorModel::mid360_tilted().mounting;
         let mut motion = BodyMotion::new();
         for k in 0..=20u64 {
             let t = k as f64 * 0.005;
             let yaw = 3.0 * t + 0.05 * (40.0 * t).sin();
-            let pose = Iso3::new(
+            let pose = RigidTransform::new(
                 DQuat::from_euler(glam::EulerRot::ZYX, yaw, 0.1 * t, 0.0),
                 DVec3::new(100.0 + 2.0 * t, -50.0, 3.0),
             );
@@ -932,7 +843,7 @@ mod tests {
 
     #[test]
     fn the_extrinsics_turn_about_body_z() {
-        let e = Extrinsics::mid360_tilted();
+        let e = aeos_types::SensorModel::mid360_tilted().mounting;
         let at_90 = e.body_from_lidar(PI / 2.0).transform_vector(DVec3::X);
         assert!((at_90 - DVec3::Y).length() < 1e-12);
         let side = e.body_from_lidar(0.0).transform_vector(DVec3::Y);
@@ -941,7 +852,7 @@ mod tests {
 
     #[test]
     fn deskew_in_two_equals_deskew_bit_for_bit() {
-        let extrinsics = Extrinsics::mid360_tilted();
+        let extrinsics = aeos_types::SensorModel::mid360_tilted().mounting;
         let mut motion = BodyMotion::new();
         for k in 0..5u64 {
             // Samples cover only part of the scan: the rest is extrapolated.

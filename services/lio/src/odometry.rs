@@ -4,11 +4,11 @@
 
 use std::collections::VecDeque;
 
-use aeos_types::{Imu, LidarScan};
+use aeos_types::{Imu, LidarScan, Mounting, RigidTransform, SensorModel};
 use glam::{DQuat, DVec3};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
-use crate::deskew::{deskew_in_two, BodyMotion, Extrinsics, Iso3};
+use crate::deskew::{deskew_in_two, BodyMotion};
 use crate::propagation::{Covariance, ImuNoiseDensity, NavState, PropagationError, Propagator};
 use crate::update::{iterated_update, UpdateConfig, UpdateError, UpdateReport, UpdateScratch};
 use crate::voxel_map::{VoxelMap, VoxelMapConfig};
@@ -16,7 +16,8 @@ use crate::voxel_map::{VoxelMap, VoxelMapConfig};
 /// Settings of the odometry.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct LioConfig {
-    pub extrinsics: Extrinsics,
+    /// The sensor's mounting on the rotor (from its [`SensorModel`]).
+    pub mounting: Mounting,
     pub map: VoxelMapConfig,
     pub update: UpdateConfig,
     pub imu_noise: ImuNoiseDensity,
@@ -33,7 +34,7 @@ pub struct LioConfig {
 impl Default for LioConfig {
     fn default() -> Self {
         Self {
-            extrinsics: Extrinsics::mid360_tilted(),
+            mounting: SensorModel::mid360_tilted().mounting,
             map: VoxelMapConfig::default(),
             update: UpdateConfig::default(),
             imu_noise: ImuNoiseDensity::default(),
@@ -101,7 +102,7 @@ pub struct Lio {
     thinning: [Thinning; 2],
     world: Vec<DVec3>,
     /// The pose of the last estimate while its scan has yet to be added to the map.
-    map_pending: Option<Iso3>,
+    map_pending: Option<RigidTransform>,
     /// Where far voxels were last dropped.
     pruned_at: Option<DVec3>,
     /// IMU samples that could not be integrated (gaps, NaN, out of order), all logged.
@@ -147,7 +148,7 @@ impl Lio {
         let pose = self
             .propagator
             .as_ref()
-            .map_or(Iso3::IDENTITY, |p| iso(&p.state));
+            .map_or(RigidTransform::IDENTITY, |p| iso(&p.state));
         self.deskewed.iter().map(move |p| pose.transform_point(*p))
     }
 
@@ -201,13 +202,9 @@ impl Lio {
             gyro_bias: Vector3::zeros(),
             accel_bias: Vector3::zeros(),
         };
-        let mut covariance = Covariance::identity() * 1e-6;
-        for i in 9..15 {
-            covariance[(i, i)] = 1e-4;
-        }
         let mut propagator = Propagator::new(
             state,
-            covariance,
+            initial_covariance(),
             imu.time_ns,
             self.config.imu_noise,
             self.config.max_imu_gap_ns,
@@ -215,6 +212,32 @@ impl Lio {
         let _ = propagator.propagate(imu);
         self.motion.clear();
         let _ = self.motion.push(imu.time_ns, iso(&propagator.state));
+        self.propagator = Some(propagator);
+    }
+
+    /// Starts the filter at a known state instead of levelling it at rest: the truth where a
+    /// flight is joined midway. Biases start at zero with the usual initial covariance; the
+    /// IMU samples after `time_ns` propagate from here.
+    pub fn start_at(&mut self, time_ns: u64, world_from_body: RigidTransform, velocity: DVec3) {
+        let q = world_from_body.rotation;
+        let t = world_from_body.translation;
+        let state = NavState {
+            rotation: nav_rotation(q),
+            position: Vector3::new(t.x, t.y, t.z),
+            velocity: Vector3::new(velocity.x, velocity.y, velocity.z),
+            gyro_bias: Vector3::zeros(),
+            accel_bias: Vector3::zeros(),
+        };
+        let propagator = Propagator::new(
+            state,
+            initial_covariance(),
+            time_ns,
+            self.config.imu_noise,
+            self.config.max_imu_gap_ns,
+        );
+        self.imu_queue.clear();
+        self.motion.clear();
+        let _ = self.motion.push(time_ns, iso(&propagator.state));
         self.propagator = Some(propagator);
     }
 
@@ -261,7 +284,7 @@ impl Lio {
         let stats = deskew_in_two(
             scan,
             &self.motion,
-            &self.config.extrinsics,
+            &self.config.mounting,
             end,
             &mut self.deskewed,
             &mut self.deskewed_tail,
@@ -460,10 +483,19 @@ fn morton_key(cell: (i64, i64, i64)) -> u64 {
     spread(cell.0) | (spread(cell.1) << 1) | (spread(cell.2) << 2)
 }
 
+/// The error-state covariance a filter starts with: tight pose and velocity, looser biases.
+fn initial_covariance() -> Covariance {
+    let mut covariance = Covariance::identity() * 1e-6;
+    for i in 9..15 {
+        covariance[(i, i)] = 1e-4;
+    }
+    covariance
+}
+
 /// The state's pose as the deskew's transform type.
-fn iso(state: &NavState) -> Iso3 {
+fn iso(state: &NavState) -> RigidTransform {
     let q = state.rotation.quaternion();
-    Iso3::new(
+    RigidTransform::new(
         DQuat::from_xyzw(q.i, q.j, q.k, q.w),
         DVec3::new(state.position.x, state.position.y, state.position.z),
     )

@@ -1,16 +1,15 @@
 //! The `[lio]` section of the onboard configuration.
 
+use aeos_types::SensorModel;
 use serde::{Deserialize, Serialize};
 
-use crate::deskew::Extrinsics;
 use crate::odometry::LioConfig;
 
-/// What a user sets of the odometry; the rest keeps `LioConfig::default()`.
+/// What a user sets of the odometry; the rest keeps `LioConfig::default()`. The sensor's
+/// mounting comes from the `[sensor]` section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LioSettings {
-    /// The sensor's mounting on the rotor: "mid360-tilted" (default) or "narrow70".
-    pub sensor: String,
     /// Scan points are thinned to one per voxel of this size before the update (default 0.3 m).
     pub scan_voxel_m: f64,
     /// Map voxels farther than this from the body are dropped (default 100 m).
@@ -23,7 +22,6 @@ impl Default for LioSettings {
     fn default() -> Self {
         let defaults = LioConfig::default();
         Self {
-            sensor: "mid360-tilted".to_string(),
             scan_voxel_m: defaults.scan_voxel_m,
             map_radius_m: defaults.map_radius_m,
             max_imu_gap_ms: defaults.max_imu_gap_ns as f64 * 1e-6,
@@ -33,19 +31,13 @@ impl Default for LioSettings {
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SettingsError {
-    #[error("lio.sensor = {0:?} is not a known sensor (mid360-tilted, narrow70)")]
-    UnknownSensor(String),
     #[error("lio.{field} = {value} must be a positive finite number")]
     NotPositive { field: &'static str, value: f64 },
 }
 
 impl LioSettings {
-    pub fn to_config(&self) -> Result<LioConfig, SettingsError> {
-        let extrinsics = match self.sensor.as_str() {
-            "mid360-tilted" => Extrinsics::mid360_tilted(),
-            "narrow70" => Extrinsics::narrow70(),
-            other => return Err(SettingsError::UnknownSensor(other.to_string())),
-        };
+    /// The odometry's settings for a LiDAR mounted as `sensor` says.
+    pub fn to_config(&self, sensor: &SensorModel) -> Result<LioConfig, SettingsError> {
         for (field, value) in [
             ("scan_voxel_m", self.scan_voxel_m),
             ("map_radius_m", self.map_radius_m),
@@ -56,7 +48,7 @@ impl LioSettings {
             }
         }
         Ok(LioConfig {
-            extrinsics,
+            mounting: sensor.mounting,
             scan_voxel_m: self.scan_voxel_m,
             map_radius_m: self.map_radius_m,
             max_imu_gap_ns: (self.max_imu_gap_ms * 1e6) as u64,
@@ -71,26 +63,27 @@ mod tests {
 
     #[test]
     fn defaults_give_the_default_config() {
-        assert_eq!(LioSettings::default().to_config(), Ok(LioConfig::default()));
+        assert_eq!(
+            LioSettings::default().to_config(&SensorModel::mid360_tilted()),
+            Ok(LioConfig::default())
+        );
+    }
+
+    #[test]
+    fn the_mounting_is_the_sensors() {
+        let narrow = SensorModel::narrow70();
+        let config = LioSettings::default().to_config(&narrow);
+        assert_eq!(config.map(|c| c.mounting), Ok(narrow.mounting));
     }
 
     #[test]
     fn bad_settings_are_named() {
-        let unknown = LioSettings {
-            sensor: "velodyne".into(),
-            ..LioSettings::default()
-        };
-        assert!(unknown
-            .to_config()
-            .unwrap_err()
-            .to_string()
-            .contains("velodyne"));
         let negative = LioSettings {
             scan_voxel_m: -1.0,
             ..LioSettings::default()
         };
         assert!(negative
-            .to_config()
+            .to_config(&SensorModel::mid360_tilted())
             .unwrap_err()
             .to_string()
             .contains("scan_voxel_m"));

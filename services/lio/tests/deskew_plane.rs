@@ -1,11 +1,10 @@
 //! Deskewing a simulated scan from a rotor at 8 rad/s on a body flying at ~3 m/s while
 //! turning: the wall comes out flat with deskew and smeared without.
 
-use aeos_lio::deskew::{deskew, BodyMotion, Extrinsics, Iso3};
-use aeos_sim::lidar::LidarModel;
+use aeos_lio::deskew::{deskew, BodyMotion};
+use aeos_sim::lidar::direction;
 use aeos_sim::motion::{Motor, MotorLimits, Trajectory, Waypoint};
-use aeos_sim::pose::Pose;
-use aeos_types::{LidarScan, ScanPoint};
+use aeos_types::{LidarScan, ScanPoint, SensorModel};
 use glam::DVec3;
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 use std::f64::consts::TAU;
@@ -16,10 +15,6 @@ const POINTS: u32 = 20_000;
 const POINT_PERIOD_NS: u32 = 5_000;
 const SCAN_START_NS: u64 = 2_000_000_000;
 const SCAN_NS: u64 = 100_000_000;
-
-fn iso(p: Pose) -> Iso3 {
-    Iso3::new(p.rotation, p.translation)
-}
 
 #[derive(Clone, Copy, PartialEq)]
 enum Surface {
@@ -59,20 +54,9 @@ fn plane_rms(points: &[DVec3]) -> (f64, f64) {
 }
 
 #[test]
-fn extrinsics_match_the_simulator() {
-    let sim = LidarModel::mid360_tilted();
-    let ours = Extrinsics::mid360_tilted();
-    assert_eq!(ours.body_from_motor_base, iso(sim.body_from_motor_base));
-    assert_eq!(ours.rotor_from_lidar, iso(sim.rotor_from_lidar));
-    for theta in [0.0, 0.7, 2.5, 5.9] {
-        assert_eq!(ours.body_from_lidar(theta), iso(sim.body_from_lidar(theta)));
-    }
-}
-
-#[test]
 fn deskew_flattens_a_wall_seen_from_a_turning_rotor_in_flight() {
-    let model = LidarModel::mid360_tilted();
-    let extrinsics = Extrinsics::mid360_tilted();
+    let model = SensorModel::mid360_tilted();
+    let extrinsics = model.mounting;
     let s = 1_000_000_000u64;
     let trajectory = Trajectory::from_waypoints(&[
         Waypoint {
@@ -122,15 +106,17 @@ fn deskew_flattens_a_wall_seen_from_a_turning_rotor_in_flight() {
         let offset_ns = i * POINT_PERIOD_NS;
         let t = SCAN_START_NS + offset_ns as u64;
         let theta = motor.angle_at(t);
-        let world_from_lidar = trajectory.pose_at(t).compose(&model.body_from_lidar(theta));
+        let world_from_lidar = trajectory
+            .pose_at(t)
+            .compose(&model.mounting.body_from_lidar(theta));
         let origin = world_from_lidar.translation;
-        let direction = world_from_lidar.transform_vector(model.direction(i as u64));
+        let direction = world_from_lidar.transform_vector(direction(&model, i as u64));
         let mut best: Option<(f64, Surface)> = None;
         for (range, surface) in [
             ((WALL_X - origin.x) / direction.x, Surface::Wall),
             ((FLOOR_Z - origin.z) / direction.z, Surface::Floor),
         ] {
-            let valid = range.is_finite() && range > model.min_range && range < model.max_range;
+            let valid = range.is_finite() && range > model.min_range_m && range < model.max_range_m;
             if valid && best.is_none_or(|(r, _)| range < r) {
                 best = Some((range, surface));
             }
@@ -164,9 +150,9 @@ fn deskew_flattens_a_wall_seen_from_a_turning_rotor_in_flight() {
     let mut motion = BodyMotion::new();
     for k in 0..=20u64 {
         let t = SCAN_START_NS + k * 5_000_000;
-        motion.push(t, iso(trajectory.pose_at(t))).unwrap();
+        motion.push(t, trajectory.pose_at(t)).unwrap();
     }
-    let world_from_body_end = iso(trajectory.pose_at(end_ns));
+    let world_from_body_end = trajectory.pose_at(end_ns);
 
     // (1) Deskewed to the scan end, then to the world with the end pose.
     let mut out = Vec::new();

@@ -16,9 +16,9 @@ use std::time::Instant;
 
 use aeos_panorama::{
     estimate_normals, project, write_depth, BodyFromWorld, Grid, Nearest, PanoramaBuilder,
-    PanoramaConfig, PixelPoints, SphericalPoints, WorldFromBody,
+    PanoramaConfig, PixelPoints, SphericalPoints,
 };
-use aeos_types::{Panorama, RegisteredScan, WorldPoint};
+use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint};
 use glam::{DQuat, DVec3};
 
 const SCANS_IN_MAP: usize = 10;
@@ -140,7 +140,7 @@ fn main() {
             continue;
         }
         let (position, orientation) = body_pose(index);
-        let world_from_body = WorldFromBody::new(position, orientation);
+        let world_from_body = RigidTransform::new(orientation, position);
 
         let t = Instant::now();
         let stats = builder

@@ -1,14 +1,14 @@
 //! The panorama stage's core: local map in, panoramas out.
 
-use aeos_types::{Panorama, RegisteredScan};
+use aeos_types::{Panorama, RegisteredScan, RigidTransform};
 
 use crate::binning::{bin_points, write_depth_from_keys, write_nearest_points, EMPTY_KEY};
 use crate::simd::Isa;
 #[cfg(doc)]
 use crate::SphericalPoints;
 use crate::{
-    estimate_normals, BodyFromWorld, Grid, LocalMap, PanoramaConfig, PanoramaError, PixelPoints,
-    PushOutcome, WorldFromBody,
+    estimate_normals, validated, BodyFromWorld, Grid, LocalMap, PanoramaConfig, PanoramaError,
+    PixelPoints, PushOutcome,
 };
 
 /// What one build used and produced.
@@ -72,11 +72,11 @@ impl PanoramaBuilder {
     /// `time_ns`. Scans older than the time window before `time_ns` are dropped first.
     pub fn build(
         &mut self,
-        world_from_body: &WorldFromBody,
+        world_from_body: &RigidTransform,
         time_ns: u64,
         out: &mut Panorama,
     ) -> Result<BuildStats, PanoramaError> {
-        let (position, orientation) = world_from_body.validated()?;
+        let (position, orientation) = validated(world_from_body)?;
         self.local_map.expire(time_ns);
 
         let body_from_world = BodyFromWorld::inverse_of(position, orientation);
@@ -142,18 +142,12 @@ mod tests {
         let mut builder = PanoramaBuilder::new(PanoramaConfig::default()).expect("valid config");
         let mut out = bytemuck::zeroed_box::<Panorama>();
         out.time_ns = 7;
-        let nan = WorldFromBody {
-            position: [f64::NAN; 3],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-        };
+        let nan = RigidTransform::from_position_xyzw([f64::NAN; 3], [0.0, 0.0, 0.0, 1.0]);
         assert!(matches!(
             builder.build(&nan, 1, &mut out),
             Err(PanoramaError::NonFinitePose { .. })
         ));
-        let zero = WorldFromBody {
-            position: [0.0; 3],
-            orientation: [0.0; 4],
-        };
+        let zero = RigidTransform::from_position_xyzw([0.0; 3], [0.0; 4]);
         assert!(matches!(
             builder.build(&zero, 1, &mut out),
             Err(PanoramaError::DegenerateQuaternion { .. })
@@ -204,7 +198,7 @@ mod tests {
         let (older, newer) = builder.local_map().points_in_world();
         assert!(!newer.is_empty(), "the ring should have wrapped");
         let (older, newer) = (older.to_vec(), newer.to_vec());
-        let pose = WorldFromBody::new(position, orientation);
+        let pose = RigidTransform::new(orientation, position);
         let stats = builder
             .build(&pose, scan.time_ns, &mut out)
             .expect("valid pose");
@@ -280,7 +274,7 @@ mod tests {
         };
         builder.push_scan(&scan);
         let yaw = glam::DQuat::from_rotation_z(std::f64::consts::FRAC_PI_2);
-        let pose = WorldFromBody::new(glam::DVec3::new(1.0, 1.0, 0.0), yaw);
+        let pose = RigidTransform::new(yaw, glam::DVec3::new(1.0, 1.0, 0.0));
         let mut out = bytemuck::zeroed_box::<Panorama>();
         let stats = builder.build(&pose, 1_000, &mut out).expect("valid pose");
         assert_eq!(stats.points_used, 1);
@@ -303,10 +297,7 @@ mod tests {
             intensity: 0.0,
         };
         builder.push_scan(&scan);
-        let pose = WorldFromBody {
-            position: [0.0; 3],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-        };
+        let pose = RigidTransform::from_position_xyzw([0.0; 3], [0.0, 0.0, 0.0, 1.0]);
         let mut out = bytemuck::zeroed_box::<Panorama>();
         let stats = builder
             .build(&pose, 20_000_000_000, &mut out)

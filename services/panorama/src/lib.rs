@@ -35,6 +35,6 @@ pub use error::PanoramaError;
 pub use local_map::{LocalMap, LocalMapCounters, PushOutcome};
 pub use normals::estimate_normals;
 pub use pixel_points::PixelPoints;
-pub use pose::{BodyFromWorld, WorldFromBody};
+pub use pose::{validated, BodyFromWorld};
 pub use projection::{project, write_depth, Grid, Nearest};
 pub use spherical::SphericalPoints;

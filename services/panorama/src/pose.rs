@@ -1,6 +1,6 @@
 //! The body pose a panorama is centred on.
 
-use aeos_types::Odometry;
+use aeos_types::RigidTransform;
 use glam::{DQuat, DVec3, Mat3, Vec3};
 
 use crate::PanoramaError;
@@ -8,53 +8,30 @@ use crate::PanoramaError;
 /// Quaternions whose norm is further than this from 1 are rejected rather than normalised.
 const QUATERNION_NORM_TOLERANCE: f64 = 1e-2;
 
-/// `world_from_body`: the body's position in the world and its orientation, quaternion
-/// x, y, z, w (the layout of [`Odometry`] and [`Panorama`](aeos_types::Panorama)).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WorldFromBody {
-    pub position: [f64; 3],
-    pub orientation: [f64; 4],
-}
-
-impl From<&Odometry> for WorldFromBody {
-    fn from(odometry: &Odometry) -> Self {
-        Self {
-            position: odometry.position,
-            orientation: odometry.orientation,
-        }
+/// The position and the normalised orientation of a `world_from_body` pose, or an error
+/// naming what is wrong.
+pub fn validated(world_from_body: &RigidTransform) -> Result<(DVec3, DQuat), PanoramaError> {
+    let position = world_from_body.translation.to_array();
+    let orientation = world_from_body.rotation.to_array();
+    if !position.iter().all(|c| c.is_finite()) {
+        let [x, y, z] = position;
+        return Err(PanoramaError::NonFinitePose {
+            field: "position",
+            value: [x, y, z, 0.0],
+        });
     }
-}
-
-impl WorldFromBody {
-    pub fn new(position: DVec3, orientation: DQuat) -> Self {
-        Self {
-            position: position.to_array(),
-            orientation: orientation.to_array(),
-        }
+    if !orientation.iter().all(|c| c.is_finite()) {
+        return Err(PanoramaError::NonFinitePose {
+            field: "orientation",
+            value: orientation,
+        });
     }
-
-    /// The position and the normalised orientation, or an error naming what is wrong.
-    pub fn validated(&self) -> Result<(DVec3, DQuat), PanoramaError> {
-        if !self.position.iter().all(|c| c.is_finite()) {
-            let [x, y, z] = self.position;
-            return Err(PanoramaError::NonFinitePose {
-                field: "position",
-                value: [x, y, z, 0.0],
-            });
-        }
-        if !self.orientation.iter().all(|c| c.is_finite()) {
-            return Err(PanoramaError::NonFinitePose {
-                field: "orientation",
-                value: self.orientation,
-            });
-        }
-        let orientation = DQuat::from_array(self.orientation);
-        let norm = orientation.length();
-        if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
-            return Err(PanoramaError::DegenerateQuaternion { norm });
-        }
-        Ok((DVec3::from_array(self.position), orientation / norm))
+    let orientation = DQuat::from_array(orientation);
+    let norm = orientation.length();
+    if (norm - 1.0).abs() > QUATERNION_NORM_TOLERANCE {
+        return Err(PanoramaError::DegenerateQuaternion { norm });
     }
+    Ok((DVec3::from_array(position), orientation / norm))
 }
 
 /// `body_from_world` in single precision, for the per-point transform.
@@ -98,34 +75,25 @@ mod tests {
 
     #[test]
     fn nan_position_and_zero_quaternion_are_rejected() {
-        let nan = WorldFromBody {
-            position: [0.0, f64::NAN, 0.0],
-            orientation: [0.0, 0.0, 0.0, 1.0],
-        };
+        let nan = RigidTransform::from_position_xyzw([0.0, f64::NAN, 0.0], [0.0, 0.0, 0.0, 1.0]);
         assert!(matches!(
-            nan.validated(),
+            validated(&nan),
             Err(PanoramaError::NonFinitePose {
                 field: "position",
                 ..
             })
         ));
-        let inf = WorldFromBody {
-            position: [0.0; 3],
-            orientation: [0.0, f64::INFINITY, 0.0, 1.0],
-        };
+        let inf = RigidTransform::from_position_xyzw([0.0; 3], [0.0, f64::INFINITY, 0.0, 1.0]);
         assert!(matches!(
-            inf.validated(),
+            validated(&inf),
             Err(PanoramaError::NonFinitePose {
                 field: "orientation",
                 ..
             })
         ));
-        let zero = WorldFromBody {
-            position: [0.0; 3],
-            orientation: [0.0; 4],
-        };
+        let zero = RigidTransform::from_position_xyzw([0.0; 3], [0.0; 4]);
         assert_eq!(
-            zero.validated(),
+            validated(&zero),
             Err(PanoramaError::DegenerateQuaternion { norm: 0.0 })
         );
     }
@@ -147,11 +115,8 @@ mod tests {
 
     #[test]
     fn nearly_unit_quaternion_is_normalised() {
-        let pose = WorldFromBody {
-            position: [1.0, 2.0, 3.0],
-            orientation: [0.0, 0.0, 0.0, 1.005],
-        };
-        let (position, orientation) = pose.validated().expect("valid pose");
+        let pose = RigidTransform::from_position_xyzw([1.0, 2.0, 3.0], [0.0, 0.0, 0.0, 1.005]);
+        let (position, orientation) = validated(&pose).expect("valid pose");
         assert_eq!(position, DVec3::new(1.0, 2.0, 3.0));
         assert!((orientation.length() - 1.0).abs() < 1e-12);
     }

@@ -3,8 +3,8 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
-use aeos_panorama::{PanoramaBuilder, PanoramaConfig, WorldFromBody};
-use aeos_types::{Panorama, RegisteredScan, WorldPoint, SCAN_MAX_POINTS};
+use aeos_panorama::{PanoramaBuilder, PanoramaConfig};
+use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint, SCAN_MAX_POINTS};
 
 struct CountingAllocator;
 
@@ -37,10 +37,8 @@ fn push_and_build_allocate_nothing() {
     let mut builder = PanoramaBuilder::new(config).expect("valid config");
     let mut scan = bytemuck::zeroed_box::<RegisteredScan>();
     let mut panorama = bytemuck::zeroed_box::<Panorama>();
-    let pose = WorldFromBody {
-        position: [0.5, -0.2, 0.1],
-        orientation: [0.0, 0.0, 0.38268343, 0.92387953],
-    };
+    let pose =
+        RigidTransform::from_position_xyzw([0.5, -0.2, 0.1], [0.0, 0.0, 0.38268343, 0.92387953]);
 
     COUNTING.with(|c| c.set(true));
     for k in 0..30u64 {

@@ -4,8 +4,8 @@
 
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
-use aeos_panorama::{Grid, PanoramaBuilder, PanoramaConfig, WorldFromBody, FAST_ATAN2_MAX_ERROR};
-use aeos_types::{Panorama, RegisteredScan, WorldPoint, SCAN_MAX_POINTS};
+use aeos_panorama::{Grid, PanoramaBuilder, PanoramaConfig, FAST_ATAN2_MAX_ERROR};
+use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint, SCAN_MAX_POINTS};
 use glam::{DQuat, DVec3};
 
 const ROOM_MAX: [f64; 3] = [8.0, 6.0, 3.0];
@@ -198,7 +198,7 @@ fn build_room_panorama(
     let mut panorama = bytemuck::zeroed_box::<Panorama>();
     let stats = builder
         .build(
-            &WorldFromBody::new(position, orientation),
+            &RigidTransform::new(orientation, position),
             scan.time_ns,
             &mut panorama,
         )

@@ -4,26 +4,16 @@
 //! orientation, so `lidar_from_body(theta) = rotor_from_lidar^-1 * Rz(-theta)`. The mounting
 //! offsets (8 cm from body to motor base, 4 to 6 cm from rotor to LiDAR) are ignored: the
 //! panorama's ranges are metres, and a few centimetres of parallax move a pixel's direction
-//! by well under a pixel beyond a metre or so. The figures match `aeos_sim::lidar::LidarModel`.
+//! by well under a pixel beyond a metre or so. The figures are the [`SensorModel`]'s.
 
+use aeos_types::{FieldOfView, SensorModel};
 use glam::{DQuat, DVec3};
 
-/// The shape of the field of view in the LiDAR frame (x forward, z up).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum FovShape {
-    /// All azimuths, elevations (rad) from `min_elevation` to `max_elevation` (Mid-360).
-    ElevationBand {
-        min_elevation: f64,
-        max_elevation: f64,
-    },
-    /// A circular cone of `half_angle` (rad) around the LiDAR's x axis (Avia-like).
-    Cone { half_angle: f64 },
-}
-
-/// A LiDAR's field of view, its mounting on the rotor and its range limits.
+/// A LiDAR's field of view, its mounting on the rotor and its range limits, as the sampler
+/// needs them: the view of a [`SensorModel`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SensorFov {
-    pub shape: FovShape,
+    pub shape: FieldOfView,
     /// How the sensor sits on the rotor (rotation only; see the module docs).
     pub rotor_from_lidar: DQuat,
     /// Returns closer than this are not reported (blind zone), m.
@@ -33,30 +23,24 @@ pub struct SensorFov {
 }
 
 impl SensorFov {
-    /// Livox Mid-360: 360 deg x (-7 .. +52) deg, tilted 30 deg about x on the rotor,
-    /// 0.1 m blind zone, 40 m range.
-    pub fn mid360_tilted() -> Self {
+    /// What the sampler needs of `sensor`.
+    pub fn of(sensor: &SensorModel) -> Self {
         Self {
-            shape: FovShape::ElevationBand {
-                min_elevation: (-7f64).to_radians(),
-                max_elevation: 52f64.to_radians(),
-            },
-            rotor_from_lidar: DQuat::from_rotation_x(30f64.to_radians()),
-            min_range: 0.1,
-            max_range: 40.0,
+            shape: sensor.field_of_view,
+            rotor_from_lidar: sensor.mounting.rotor_from_lidar.rotation,
+            min_range: sensor.min_range_m,
+            max_range: sensor.max_range_m,
         }
     }
 
-    /// A 70 deg circular sensor looking along the rotor's x axis, 1 m blind zone, 40 m range.
+    /// [`SensorModel::mid360_tilted`]'s view.
+    pub fn mid360_tilted() -> Self {
+        Self::of(&SensorModel::mid360_tilted())
+    }
+
+    /// [`SensorModel::narrow70`]'s view.
     pub fn narrow70() -> Self {
-        Self {
-            shape: FovShape::Cone {
-                half_angle: 35f64.to_radians(),
-            },
-            rotor_from_lidar: DQuat::IDENTITY,
-            min_range: 1.0,
-            max_range: 40.0,
-        }
+        Self::of(&SensorModel::narrow70())
     }
 
     /// `lidar_from_body` rotation at rotor angle `theta`.
@@ -68,16 +52,16 @@ impl SensorFov {
     /// `margin` (rad) on every side.
     pub fn contains_in_lidar(&self, direction_in_lidar: DVec3, margin: f64) -> bool {
         match self.shape {
-            FovShape::ElevationBand {
-                min_elevation,
-                max_elevation,
+            FieldOfView::ElevationBand {
+                min_elevation_rad: min_elevation,
+                max_elevation_rad: max_elevation,
             } => {
                 let elevation = direction_in_lidar.z.clamp(-1.0, 1.0).asin();
                 elevation >= min_elevation - margin && elevation <= max_elevation + margin
             }
-            FovShape::Cone { half_angle } => {
-                direction_in_lidar.x >= (half_angle + margin).min(std::f64::consts::PI).cos()
-            }
+            FieldOfView::Cone {
+                half_angle_rad: half_angle,
+            } => direction_in_lidar.x >= (half_angle + margin).min(std::f64::consts::PI).cos(),
         }
     }
 

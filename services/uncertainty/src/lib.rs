@@ -43,7 +43,7 @@ pub mod view_memory;
 pub use config::UncertaintyConfig;
 pub use coverage::ViewCoverage;
 pub use error::UncertaintyError;
-pub use fov::{FovShape, SensorFov};
+pub use fov::SensorFov;
 pub use pixel::PixelCounts;
 pub use prior::PriorInformation;
 pub use sampler::{SampleStats, UncertaintySampler};

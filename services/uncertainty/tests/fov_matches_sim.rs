@@ -1,8 +1,9 @@
 //! The field of view mask agrees with the simulator's LiDAR: the returns of
-//! `aeos_sim::lidar::LidarModel`, turned into the body frame at rotor angle theta, land in
+//! `aeos_sim`'s LiDAR, turned into the body frame at rotor angle theta, land in
 //! pixels the mask marks as seen at theta; and the mask holds little that no return hits.
 
-use aeos_sim::lidar::LidarModel;
+use aeos_sim::lidar::direction;
+use aeos_types::SensorModel;
 use aeos_uncertainty::grid::{
     pixel_of_direction, PixelDirections, COLUMN_WIDTH, HEIGHT, PIXEL_MARGIN, WIDTH,
 };
@@ -20,14 +21,15 @@ struct Coverage {
     seen_pixels_hit: f64,
 }
 
-fn coverage(model: &LidarModel, theta: f64, seen: impl Fn(usize, usize) -> bool) -> Coverage {
+fn coverage(model: &SensorModel, theta: f64, seen: impl Fn(usize, usize) -> bool) -> Coverage {
     let mut hit = vec![false; WIDTH * HEIGHT];
     let (mut inside, mut far_misses) = (0u64, 0usize);
     let first = (theta * 1e6) as u64; // a fresh stretch of the never-repeating pattern
     for i in first..first + RETURNS_PER_ANGLE {
         let direction_in_body = model
+            .mounting
             .body_from_lidar(theta)
-            .transform_vector(model.direction(i));
+            .transform_vector(direction(model, i));
         let Some((u, v)) = pixel_of_direction(direction_in_body) else {
             panic!("return {i} has no direction");
         };
@@ -63,11 +65,11 @@ fn coverage(model: &LidarModel, theta: f64, seen: impl Fn(usize, usize) -> bool)
     }
 }
 
-fn pairs() -> [(LidarModel, SensorFov); 2] {
-    [
-        (LidarModel::mid360_tilted(), SensorFov::mid360_tilted()),
-        (LidarModel::narrow70(), SensorFov::narrow70()),
-    ]
+fn pairs() -> [(SensorModel, SensorFov); 2] {
+    [SensorModel::mid360_tilted(), SensorModel::narrow70()].map(|model| {
+        let fov = SensorFov::of(&model);
+        (model, fov)
+    })
 }
 
 fn check(name: &str, theta: f64, c: &Coverage) {
@@ -91,7 +93,7 @@ fn shifted_mask_holds_the_returns_at_whole_degrees() {
         for shift in [0usize, 45, 90, 200, 333] {
             let theta = shift as f64 * COLUMN_WIDTH;
             let c = coverage(&model, theta, |u, v| mask.contains(u, v, shift));
-            check(model.kind.name(), theta, &c);
+            check(&model.name, theta, &c);
         }
     }
 }
@@ -104,7 +106,7 @@ fn per_pixel_test_holds_the_returns_at_any_angle() {
             let c = coverage(&model, theta, |u, v| {
                 fov.sees(directions.direction_in_body(u, v), theta, PIXEL_MARGIN)
             });
-            check(model.kind.name(), theta, &c);
+            check(&model.name, theta, &c);
         }
     }
 }
@@ -112,15 +114,15 @@ fn per_pixel_test_holds_the_returns_at_any_angle() {
 #[test]
 fn mounting_and_ranges_match_the_simulator() {
     for (model, fov) in pairs() {
-        assert_eq!(fov.min_range, model.min_range);
-        assert_eq!(fov.max_range, model.max_range);
+        assert_eq!(fov.min_range, model.min_range_m);
+        assert_eq!(fov.max_range, model.max_range_m);
         for theta in [0.0, 0.4, 2.0, 5.9] {
-            let body_from_lidar = model.body_from_lidar(theta).rotation;
+            let body_from_lidar = model.mounting.body_from_lidar(theta).rotation;
             let ours = fov.lidar_from_body(theta).inverse();
             assert!(
                 body_from_lidar.angle_between(ours) < 1e-12,
                 "{:?}",
-                model.kind
+                model.name
             );
         }
     }

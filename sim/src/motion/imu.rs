@@ -153,12 +153,12 @@ impl ImuSynth {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::Pose;
+    use aeos_types::RigidTransform;
     use glam::DQuat;
 
     fn at_rest() -> MotionState {
         MotionState {
-            pose: Pose::new(DQuat::from_rotation_z(0.4), DVec3::new(1.0, 2.0, 3.0)),
+            pose: RigidTransform::new(DQuat::from_rotation_z(0.4), DVec3::new(1.0, 2.0, 3.0)),
             velocity: DVec3::ZERO,
             acceleration: DVec3::ZERO,
             angular_velocity: DVec3::ZERO,

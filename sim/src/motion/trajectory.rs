@@ -17,7 +17,7 @@ use glam::{DMat3, DQuat, DVec3};
 
 use super::spline::{self, Ends, Quintic};
 use super::tum::TumSample;
-use crate::Pose;
+use aeos_types::RigidTransform;
 
 /// Standard gravity (m/s²); the world's gravity vector is `(0, 0, -GRAVITY)`.
 pub const GRAVITY: f64 = 9.80665;
@@ -45,7 +45,7 @@ pub struct Waypoint {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MotionState {
     /// `world_from_body`.
-    pub pose: Pose,
+    pub pose: RigidTransform,
     /// Velocity in the world frame (m/s).
     pub velocity: DVec3,
     /// Acceleration in the world frame (m/s²), gravity not included.
@@ -382,7 +382,7 @@ impl Trajectory {
         let yaw = spline::eval2(&piece.yaw, tau);
         let att = attitude(d(2), d(3), d(4), yaw);
         MotionState {
-            pose: Pose::new(att.rotation, d(0)),
+            pose: RigidTransform::new(att.rotation, d(0)),
             velocity: d(1),
             acceleration: d(2),
             angular_velocity: att.angular_velocity,
@@ -393,14 +393,14 @@ impl Trajectory {
     /// `world_from_body` at `t_ns` (clamped), equal to `state_at(t_ns).pose` but without
     /// the derivatives: one binary search over the pieces and no allocation.
     #[inline]
-    pub fn pose_at(&self, t_ns: u64) -> Pose {
+    pub fn pose_at(&self, t_ns: u64) -> RigidTransform {
         let (i, tau) = self.locate(t_ns);
         let piece = &self.pieces[i];
         let (px, ax) = spline::eval_value_and_second(&piece.pos[0], tau);
         let (py, ay) = spline::eval_value_and_second(&piece.pos[1], tau);
         let (pz, az) = spline::eval_value_and_second(&piece.pos[2], tau);
         let yaw = spline::eval_value_and_second(&piece.yaw, tau).0;
-        Pose::new(
+        RigidTransform::new(
             rotation_from(DVec3::new(ax, ay, az), yaw),
             DVec3::new(px, py, pz),
         )

@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 use glam::{DQuat, DVec3};
 
-use crate::Pose;
+use aeos_types::RigidTransform;
 
 /// One pose of a TUM trajectory; the quaternion is normalised on reading.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -20,8 +20,8 @@ pub struct TumSample {
 }
 
 impl TumSample {
-    pub fn pose(&self) -> Pose {
-        Pose::new(self.orientation, self.position)
+    pub fn pose(&self) -> RigidTransform {
+        RigidTransform::new(self.orientation, self.position)
     }
 }
 
@@ -146,7 +146,7 @@ pub fn read_tum_lines(path: &Path) -> Result<Vec<(usize, TumSample)>, TumError> 
 
 /// Writes poses `(time_s, world_from_body)` as a TUM file with a header comment. Numbers
 /// are written in Rust's shortest round-trip form, so [`read_tum`] gives them back exactly.
-pub fn write_tum(path: &Path, poses: &[(f64, Pose)]) -> Result<(), TumError> {
+pub fn write_tum(path: &Path, poses: &[(f64, RigidTransform)]) -> Result<(), TumError> {
     let mut text = String::from("# timestamp tx ty tz qx qy qz qw\n");
     for (index, (t, pose)) in poses.iter().enumerate() {
         if !t.is_finite() {
@@ -191,13 +191,13 @@ mod tests {
     #[test]
     fn write_then_read_round_trips_exactly() {
         let path = temp_path("round_trip.txt");
-        let poses: Vec<(f64, Pose)> = (0..20)
+        let poses: Vec<(f64, RigidTransform)> = (0..20)
             .map(|i| {
                 let t = 1_595_444_159.265_51 + 0.1 * i as f64;
                 let q = DQuat::from_euler(glam::EulerRot::ZYX, 0.3 * i as f64, 0.05, -0.02);
                 (
                     t,
-                    Pose::new(q, DVec3::new(i as f64 / 3.0, -1.5, 1e-3 * i as f64)),
+                    RigidTransform::new(q, DVec3::new(i as f64 / 3.0, -1.5, 1e-3 * i as f64)),
                 )
             })
             .collect();

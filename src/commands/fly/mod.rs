@@ -9,13 +9,14 @@ pub mod report;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use aeos_pipeline::ActiveChainConfig;
+use aeos_pipeline::{ActiveChainConfig, ClosedLoopConfig, Start};
+use aeos_sim::SimConfig;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::commands::sim::FlightArgs;
-use crate::onboard_config::{sensor_fov, OnboardConfig};
+use crate::onboard_config::OnboardConfig;
 
 #[derive(Debug, Args)]
 pub struct FlyArgs {
@@ -54,16 +55,12 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         .policy
         .parse()
         .map_err(|e| anyhow::anyhow!("--policy: {e}"))?;
-    let sensor = args.flight.sensor()?;
-    let scene_name = match (&args.flight.scene, &args.flight.map) {
-        (_, Some(map)) => map.display().to_string(),
-        (Some(name), None) => name.clone(),
-        (None, None) => "road-tunnel".to_string(),
-    };
+    let scene_name = args.flight.plan().scene_name();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
     let log = args.out.join("flight.mcap");
     let (config, config_path) = OnboardConfig::load_or_default(args.config.as_deref())?;
+    let sensor = args.flight.sensor_model(&config.sensor)?;
     let scans = (args.duration * 10.0).round() as u64;
     let bar = ProgressBar::new(scans);
     bar.set_style(
@@ -98,7 +95,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         let setup = processes::ProcessFlight {
             base,
             scene: &scene_name,
-            sensor: sensor.name(),
+            sensor: args.flight.sensor.as_deref(),
             policy: &args.policy,
             seed: args.flight.seed,
             duration_s: args.duration,
@@ -114,7 +111,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     let labels = report::Labels {
         policy: &args.policy,
         scene: &scene_name,
-        sensor: sensor.name(),
+        sensor: &sensor.name,
         mode,
     };
     let (summary, series) = report::analyse(&log, &args.out, labels)?;
@@ -151,22 +148,30 @@ fn lockstep_setup<'a>(
     duration_s: f64,
     initial_rotor_speed: f64,
 ) -> anyhow::Result<lockstep::LockstepFlight<'a>> {
-    let sensor = flight.sensor()?;
+    let sensor = flight.sensor_model(&config.sensor)?;
     let mut controller = config.controller.clone();
     controller.policy = policy;
-    let mut lio = config.lio.clone();
-    lio.sensor = sensor.name().to_string();
     Ok(lockstep::LockstepFlight {
         flight,
-        lio: lio.to_config()?,
-        active: ActiveChainConfig {
-            panorama: config.panorama.clone(),
-            uncertainty: config.uncertainty,
-            fov: sensor_fov(sensor.name())?,
-            controller,
+        config: ClosedLoopConfig {
+            lio: config.lio.to_config(&sensor)?,
+            ingest: aeos_ingest::IngestConfig::default(),
+            active: Some(ActiveChainConfig {
+                panorama: config.panorama.clone(),
+                uncertainty: config.uncertainty,
+                fov: aeos_uncertainty::SensorFov::of(&sensor),
+                controller,
+            }),
+            sim: SimConfig {
+                sensor,
+                seed: flight.seed,
+                initial_rotor_speed,
+                parallel: true,
+                ..SimConfig::default()
+            },
+            start: Start::AtRest,
         },
         duration_s,
-        initial_rotor_speed,
     })
 }
 
@@ -181,16 +186,14 @@ pub fn fly_lockstep_summary(
 ) -> anyhow::Result<report::FlightSummary> {
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     let setup = lockstep_setup(config, flight, policy, duration_s, 8.0)?;
+    let sensor = setup.config.sim.sensor.name.clone();
     let log = out.join("flight.mcap");
     lockstep::fly(setup, &log, &ProgressBar::hidden())?;
-    let name = flight
-        .scene
-        .clone()
-        .unwrap_or_else(|| "road-tunnel".to_string());
+    let name = flight.plan().scene_name();
     let labels = report::Labels {
         policy: &policy.to_string(),
         scene: &name,
-        sensor: &flight.sensor,
+        sensor: &sensor,
         mode: "lockstep",
     };
     let (summary, _) = report::analyse(&log, out, labels)?;

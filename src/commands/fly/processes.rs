@@ -35,7 +35,8 @@ pub struct ProcessFlight<'a> {
     /// The user's onboard configuration (or the defaults), as TOML.
     pub base: toml::Table,
     pub scene: &'a str,
-    pub sensor: &'a str,
+    /// `--sensor`: a preset in place of the configuration's `[sensor]`.
+    pub sensor: Option<&'a str>,
     pub policy: &'a str,
     pub seed: u64,
     pub duration_s: f64,
@@ -60,6 +61,8 @@ pub fn fly(
         log.display().to_string(),
         "--topics".to_string(),
         RECORDED_TOPICS.to_string(),
+        "--config".to_string(),
+        out.join("onboard.toml").display().to_string(),
     ];
     let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
         .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
@@ -79,7 +82,6 @@ pub fn fly(
     };
     let mut sim = section(&mut table, "sim")?;
     sim.insert("scene".into(), setup.scene.into());
-    sim.insert("sensor".into(), setup.sensor.into());
     sim.insert("seed".into(), (setup.seed as i64).into());
     sim.insert("duration_s".into(), setup.duration_s.into());
     sim.insert(
@@ -100,9 +102,11 @@ pub fn fly(
         }
     }
     table.insert("sim".into(), sim.into());
-    let mut lio = section(&mut table, "lio")?;
-    lio.insert("sensor".into(), setup.sensor.into());
-    table.insert("lio".into(), lio.into());
+    if let Some(preset) = setup.sensor {
+        let mut sensor = toml::Table::new();
+        sensor.insert("preset".into(), preset.into());
+        table.insert("sensor".into(), sensor.into());
+    }
     let mut controller = section(&mut table, "controller")?;
     controller.insert("policy".into(), setup.policy.into());
     table.insert("controller".into(), controller.into());

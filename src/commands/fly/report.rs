@@ -6,7 +6,7 @@ use std::path::Path;
 use aeos_bench::ape::ape_se3_or_origin;
 use aeos_replay::{FlightLog, MessageBuf};
 use aeos_sim::motion::{write_tum, TumSample};
-use aeos_sim::Pose;
+use aeos_types::RigidTransform;
 use aeos_types::{Encoder, GroundTruth, MessageKind, MotorCommand, Odometry, UncertaintyProfile};
 use anyhow::Context;
 use glam::{DQuat, DVec3};
@@ -136,10 +136,10 @@ pub fn analyse(
             log_path.display()
         );
     }
-    let poses = |samples: &[TumSample]| -> Vec<(f64, Pose)> {
+    let poses = |samples: &[TumSample]| -> Vec<(f64, RigidTransform)> {
         samples
             .iter()
-            .map(|s| (s.time_s, Pose::new(s.orientation, s.position)))
+            .map(|s| (s.time_s, RigidTransform::new(s.orientation, s.position)))
             .collect()
     };
     write_tum(&out.join("groundtruth.tum"), &poses(&series.truth))
