@@ -18,7 +18,6 @@ use crate::commands::fly::processes::{service_entry, STAGES};
 use crate::commands::latency_stats::{LatencyUs, StageLatencies, END_TO_END};
 use crate::commands::stress::{Stress, StressApplied, StressArgs};
 use crate::onboard_config::OnboardConfig;
-use crate::plots::canvas::{colormap, Canvas};
 use crate::supervisor::{run_with, CpuWakeLatency, Progress, StatusTable};
 
 #[derive(Debug, Args)]
@@ -159,7 +158,9 @@ pub fn run_with_stress(
             args.report.join(transport.as_str())
         };
         let report = run_one(&args, &flight, transport, &dir, stress.as_ref())?;
-        write_report(&report, &dir)?;
+        // The scans' period at this replay speed (none as fast as it goes).
+        let period_ms = (!args.max).then(|| 100.0 / args.speed);
+        write_report(&report, period_ms, &dir)?;
         reports.push(report);
     }
     // With both transports, the two side by side (each run's own report is written).
@@ -328,14 +329,14 @@ fn run_one(
 }
 
 /// report.json, report.md and latency.png of one run in `dir`; prints the markdown.
-fn write_report(report: &LatencyReport, dir: &Path) -> anyhow::Result<()> {
+fn write_report(report: &LatencyReport, period_ms: Option<f64>, dir: &Path) -> anyhow::Result<()> {
     std::fs::write(
         dir.join("report.json"),
         serde_json::to_string_pretty(report)?,
     )?;
     let markdown = to_markdown(report);
     std::fs::write(dir.join("report.md"), &markdown)?;
-    if let Err(e) = draw(report, &dir.join("latency.png")) {
+    if let Err(e) = draw(report, period_ms, &dir.join("latency.png")) {
         tracing::warn!("latency.png not drawn: {e:#}");
     }
     println!("{markdown}");
@@ -449,35 +450,134 @@ fn to_markdown(r: &LatencyReport) -> String {
     s
 }
 
-/// One row per stage: dots at p50, p90, p99, p99.9 and max on a log time axis
-/// (10 us .. 1 s), darker for higher percentiles.
-fn draw(r: &LatencyReport, path: &Path) -> anyhow::Result<()> {
-    let order = ORDER;
-    let (width, row) = (900.0, 40.0);
-    let mut canvas = Canvas::fit(
-        (0.0, 0.0),
-        (width, row * order.len() as f64),
-        900,
-        [250, 250, 250],
+/// Where a stage's row is, top to bottom, and what it is called there.
+fn stage_label(name: &str) -> &str {
+    if name == END_TO_END {
+        "end to end"
+    } else {
+        name
+    }
+}
+
+/// One row per stage on a log latency axis in ms: markers at p50, p90, p99, p99.9 and max
+/// joined by a line, the p50 and p99 written beside, and the scan period for reference.
+fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    use plotters::style::text_anchor::{HPos, Pos, VPos};
+
+    use crate::plots::{axis, legend, short, ticks, titled, viridis, MARGIN, X_LABEL_AREA};
+
+    let rows: Vec<(&str, &LatencyUs)> = ORDER
+        .iter()
+        .filter_map(|name| Some((*name, r.latency_us.get(*name)?)))
+        .collect();
+    if rows.is_empty() {
+        anyhow::bail!("no stage latency to draw");
+    }
+    let ms = |us: u64| us.max(1) as f64 * 1e-3;
+    let smallest = rows.iter().map(|(_, l)| ms(l.p50)).fold(f64::INFINITY, f64::min);
+    let largest = rows
+        .iter()
+        .map(|(_, l)| ms(l.max))
+        .chain(period_ms)
+        .fold(0.0, f64::max);
+    // Whole decades, with one to spare on the right for the values written there.
+    let lo = 10f64.powf(smallest.log10().floor());
+    let hi = 10f64.powf((largest * 10.0).log10().ceil());
+    let n = rows.len();
+    // Row i (from the top) sits at segment n - 1 - i.
+    let label_of = |v: &SegmentValue<usize>| match v {
+        SegmentValue::CenterOf(k) if *k < n => stage_label(rows[n - 1 - k].0).to_string(),
+        _ => String::new(),
+    };
+    let file = Path::new(&r.flight)
+        .file_name()
+        .map_or(r.flight.clone(), |f| f.to_string_lossy().into_owned());
+    let title = format!(
+        "Stage latency: {file} replayed at {} over {}",
+        r.speed, r.transport
     );
-    let x = |us: u64| ((us.max(10) as f64).log10() - 1.0) / 5.0 * width;
-    for decade in 1..=6 {
-        let at = (decade - 1) as f64 / 5.0 * width;
-        canvas.polyline(
-            &[(at, 0.0), (at, row * order.len() as f64)],
-            0,
-            [200, 200, 200],
-        );
-    }
-    for (i, name) in order.iter().enumerate() {
-        let Some(l) = r.latency_us.get(*name) else {
-            continue;
-        };
-        let y = row * (order.len() - i) as f64 - row / 2.0;
-        canvas.polyline(&[(x(l.p50), y), (x(l.max), y)], 1, [120, 120, 120]);
-        for (k, v) in [l.p50, l.p90, l.p99, l.p999, l.max].into_iter().enumerate() {
-            canvas.dot(x(v), y, 5, colormap(k as f64 / 4.0));
+    let subtitle = format!(
+        "{} commands for {} scans, {} dropped, {} later than a scan period; {:.1} s of log{}",
+        r.commands,
+        r.scans_in_flight,
+        r.dropped_scans,
+        r.late_commands,
+        r.log_seconds,
+        if r.stress.is_some() { "; under stress" } else { "" }
+    );
+    let marks: [(&str, fn(&LatencyUs) -> u64); 5] = [
+        ("p50", |l| l.p50),
+        ("p90", |l| l.p90),
+        ("p99", |l| l.p99),
+        ("p99.9", |l| l.p999),
+        ("max", |l| l.max),
+    ];
+    let height = crate::plots::TITLE_HEIGHT + 2 * MARGIN + X_LABEL_AREA + 70 * n as u32 + 20;
+    crate::plots::draw_png(path, (1150, height), |root| {
+        let rest = titled(root, &title, &subtitle)?;
+        let mut chart = ChartBuilder::on(&rest)
+            .margin(MARGIN)
+            .margin_right(30)
+            .x_label_area_size(X_LABEL_AREA)
+            .y_label_area_size(130)
+            .build_cartesian_2d((lo..hi).log_scale(), (0..n).into_segmented())?;
+        chart
+            .configure_mesh()
+            .disable_y_mesh()
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(crate::plots::GRID)
+            .label_style(ticks())
+            .axis_desc_style(axis())
+            .x_desc("latency [ms] (log scale)")
+            .y_labels(n)
+            .x_label_formatter(&|v| short(*v))
+            .y_label_formatter(&label_of)
+            .draw()?;
+        let at = |i: usize| SegmentValue::CenterOf(n - 1 - i);
+        chart.draw_series(rows.iter().enumerate().map(|(i, (_, l))| {
+            PathElement::new(
+                vec![(ms(l.p50), at(i)), (ms(l.max), at(i))],
+                RGBColor(150, 150, 150).stroke_width(3),
+            )
+        }))?;
+        for (k, (name, value)) in marks.iter().enumerate() {
+            let colour = viridis(k as f64 / 4.0);
+            let points: Vec<_> = rows
+                .iter()
+                .enumerate()
+                .map(|(i, (_, l))| (ms(value(l)), at(i)))
+                .collect();
+            chart
+                .draw_series(points.into_iter().map(|p| Circle::new(p, 7, colour.filled())))?
+                .label(*name)
+                .legend(move |(x, y)| Circle::new((x + 10, y), 6, colour.filled()));
         }
-    }
-    canvas.save_png(path)
+        chart.draw_series(rows.iter().enumerate().map(|(i, (_, l))| {
+            Text::new(
+                format!(
+                    "p50 {} \u{b7} p99 {} ms",
+                    short(ms(l.p50)),
+                    short(ms(l.p99))
+                ),
+                (ms(l.max) * 1.35, at(i)),
+                TextStyle::from(ticks()).pos(Pos::new(HPos::Left, VPos::Center)),
+            )
+        }))?;
+        if let Some(period) = period_ms {
+            let style = RGBColor(220, 30, 30).stroke_width(2);
+            chart
+                .draw_series(std::iter::once(PathElement::new(
+                    vec![
+                        (period, SegmentValue::Exact(0)),
+                        (period, SegmentValue::Last),
+                    ],
+                    style,
+                )))?
+                .label(format!("scan period ({} ms)", short(period)))
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        }
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        Ok(())
+    })
 }

@@ -221,6 +221,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
         initial_rotor_speed: 8.0,
         ..SimConfig::default()
     };
+    let sensor = config.sensor.name();
     let mut sim = Sim::new(scene.clone(), trajectory, config)?;
     let mut frame = sim.new_frame();
     // Let the rotor spin up, then draw one scan.
@@ -249,7 +250,13 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
         track.push(sim.trajectory().pose_at(packet.time_ns).translation);
     }
     let scan = out.join(format!("{}-scan.png", kind.name()));
-    crate::plots::scene_views::scan_view(&points, &track, &scan)?;
+    let labels = crate::plots::scene_views::ScanLabels {
+        scene: kind.name(),
+        sensor,
+        rotor_speed_rad_s: 8.0,
+        period_ms: period * 1e-6,
+    };
+    crate::plots::scene_views::scan_view(&points, &track, &labels, &scan)?;
     println!(
         "{}: {} and {} ({} points in the scan)",
         kind.name(),

@@ -2,11 +2,11 @@ use std::path::Path;
 
 use aeos_sim::scene::Scene;
 use glam::DVec3;
+use plotters::prelude::*;
 
-use super::canvas::{colormap, Canvas};
+use super::{colour_bar, legend, viridis, MapView};
 
-const BACKGROUND: [u8; 3] = [250, 250, 250];
-const PATH: [u8; 3] = [220, 30, 30];
+const PATH: RGBColor = RGBColor(220, 30, 30);
 
 /// The scene from above, cut 1 m above the flight (so that roofs and canopy do not hide it):
 /// surface points shaded by height, the flight path in red.
@@ -16,56 +16,113 @@ pub fn top_view(scene: &Scene, out: &Path) -> anyhow::Result<()> {
     // About two million samples whatever the scene's size.
     let spacing = (area * 4.0 / 2.0e6).sqrt().clamp(0.05, 2.0);
     let points = scene.sample_points(spacing, 7);
-    let mut canvas = Canvas::fit((min.x, min.y), (max.x, max.y), 1600, BACKGROUND);
     let cut = scene
         .path
         .iter()
         .map(|p| p.z)
         .fold(f64::NEG_INFINITY, f64::max)
         + 1.0;
-    let below: Vec<DVec3> = points.into_iter().filter(|p| p.z < cut).collect();
+    let below: Vec<DVec3> = points
+        .into_iter()
+        .filter(|p| p.z < cut && p.x >= min.x && p.x <= max.x && p.y >= min.y && p.y <= max.y)
+        .collect();
     let (z_lo, z_hi) = height_range(&below);
-    for p in &below {
-        if p.x < min.x || p.x > max.x || p.y < min.y || p.y > max.y {
-            continue;
-        }
-        let t = (p.z - z_lo) / (z_hi - z_lo).max(1e-6);
-        canvas.splat(p.x, p.y, colormap(t), 0.25);
-    }
-    let path: Vec<(f64, f64)> = scene.path.iter().map(|p| (p.x, p.y)).collect();
-    canvas.polyline(&path, 1, PATH);
-    canvas.save_png(out)
+    let z_hi = z_hi.max(z_lo + 0.1);
+    let shade = |z: f64| viridis((z - z_lo) / (z_hi - z_lo));
+    let view = MapView::new(((min.x, min.y), (max.x, max.y)), 1200, 1000);
+    let title = format!("Scene {} from above", scene.name);
+    let subtitle = format!(
+        "surface below {cut:.1} m (1 m above the highest point of the flight), shaded by height; \
+         {:.0} m path at {:.1} m/s",
+        path_length(&scene.path),
+        scene.speed
+    );
+    super::draw_png(out, view.size, |root| {
+        let (main, bar) = view.split(root, &title, &subtitle)?;
+        let mut chart = view.chart(&main)?;
+        chart.draw_series(
+            below
+                .iter()
+                .map(|p| Pixel::new((p.x, p.y), shade(p.z).mix(0.25))),
+        )?;
+        draw_path(&mut chart, &scene.path, 2)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        colour_bar(&bar, (z_lo, z_hi), "surface height z [m]", view.bar(), shade)?;
+        Ok(())
+    })
+}
+
+/// What [`scan_view`] says about the scan it draws.
+pub struct ScanLabels<'a> {
+    pub scene: &'a str,
+    pub sensor: &'a str,
+    pub rotor_speed_rad_s: f64,
+    /// The scan's duration, ms.
+    pub period_ms: f64,
 }
 
 /// One scan in the world frame from above, each point coloured by its time in the scan
-/// (dark: start, yellow: end), the sensor's positions during the scan in red.
+/// (`points`' second member, 0 at the start and 1 at the end), the sensor's positions during
+/// the scan in red.
 pub fn scan_view(
     points: &[(DVec3, f64)],
     sensor_track: &[DVec3],
+    labels: &ScanLabels<'_>,
     out: &Path,
 ) -> anyhow::Result<()> {
-    let mut min = DVec3::splat(f64::INFINITY);
-    let mut max = DVec3::splat(f64::NEG_INFINITY);
-    for (p, _) in points {
-        min = min.min(*p);
-        max = max.max(*p);
-    }
-    if !min.is_finite() {
+    let Some(bounds) = super::bounds(points.iter().map(|(p, _)| (p.x, p.y)), 1.0) else {
         anyhow::bail!("the scan has no points to draw");
-    }
-    let pad = DVec3::splat(1.0);
-    let mut canvas = Canvas::fit(
-        (min.x - pad.x, min.y - pad.y),
-        (max.x + pad.x, max.y + pad.y),
-        1000,
-        BACKGROUND,
+    };
+    let view = MapView::new(bounds, 1000, 1000);
+    let period = labels.period_ms;
+    let colour = |ms: f64| viridis(ms / period.max(1e-9));
+    let title = format!(
+        "One {} scan in {} from above",
+        labels.sensor, labels.scene
     );
-    for (p, t) in points {
-        canvas.dot(p.x, p.y, 1, colormap(*t));
+    let subtitle = format!(
+        "{} points in the world frame coloured by their time in the {period:.0} ms scan; \
+         rotor at {:.1} rad/s",
+        points.len(),
+        labels.rotor_speed_rad_s
+    );
+    super::draw_png(out, view.size, |root| {
+        let (main, bar) = view.split(root, &title, &subtitle)?;
+        let mut chart = view.chart(&main)?;
+        chart.draw_series(
+            points
+                .iter()
+                .map(|(p, t)| Circle::new((p.x, p.y), 1, colour(t * period).filled())),
+        )?;
+        draw_path(&mut chart, sensor_track, 3)?;
+        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        colour_bar(&bar, (0.0, period), "time in the scan [ms]", view.bar(), colour)?;
+        Ok(())
+    })
+}
+
+/// A path in red, its start as a black dot, both in the legend.
+fn draw_path(chart: &mut super::MapChart<'_, '_>, path: &[DVec3], width: u32) -> anyhow::Result<()> {
+    let style = PATH.stroke_width(width);
+    chart
+        .draw_series(LineSeries::new(path.iter().map(|p| (p.x, p.y)), style))?
+        .label(if width > 2 { "sensor during the scan" } else { "flight path" })
+        .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+    if let Some(start) = path.first() {
+        chart
+            .draw_series(std::iter::once(Circle::new(
+                (start.x, start.y),
+                6,
+                BLACK.filled(),
+            )))?
+            .label("start")
+            .legend(|(x, y)| Circle::new((x + 12, y), 5, BLACK.filled()));
     }
-    let track: Vec<(f64, f64)> = sensor_track.iter().map(|p| (p.x, p.y)).collect();
-    canvas.polyline(&track, 2, PATH);
-    canvas.save_png(out)
+    Ok(())
+}
+
+fn path_length(path: &[DVec3]) -> f64 {
+    path.windows(2).map(|w| (w[1] - w[0]).length()).sum()
 }
 
 fn path_bounds(path: &[DVec3], margin: f64) -> (DVec3, DVec3) {

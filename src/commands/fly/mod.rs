@@ -124,15 +124,15 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     for (name, result) in [
         (
             "trajectory.png",
-            plots::trajectory(&series, &args.out.join("trajectory.png")),
+            plots::trajectory(&series, &summary, &args.out.join("trajectory.png")),
         ),
         (
             "rotor.png",
-            plots::rotor(&series, &args.out.join("rotor.png")),
+            plots::rotor(&series, &summary, &args.out.join("rotor.png")),
         ),
         (
             "panorama.png",
-            plots::panorama(&log, &series, &args.out.join("panorama.png")),
+            plots::panorama(&log, &series, &summary, &args.out.join("panorama.png")),
         ),
     ] {
         if let Err(e) = result {
