@@ -450,7 +450,13 @@ fn to_markdown(r: &LatencyReport) -> String {
     s
 }
 
-/// Where a stage's row is, top to bottom, and what it is called there.
+/// `v` to three significant digits: 0.166, 2.61, 18.8, 105.
+fn significant(v: f64) -> String {
+    let decimals = (2 - v.abs().max(1e-9).log10().floor() as i32).max(0) as usize;
+    crate::plots::fixed(v, decimals)
+}
+
+/// What a stage is called on its row.
 fn stage_label(name: &str) -> &str {
     if name == END_TO_END {
         "end to end"
@@ -482,14 +488,25 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
         .chain(period_ms)
         .fold(0.0, f64::max);
     // Whole decades, with one to spare on the right for the values written there.
-    let lo = 10f64.powf(smallest.log10().floor());
-    let hi = 10f64.powf((largest * 10.0).log10().ceil());
+    let (lo_decade, hi_decade) = (
+        smallest.log10().floor() as i32,
+        (largest * 10.0).log10().ceil() as i32,
+    );
+    let (lo, hi) = (10f64.powi(lo_decade), 10f64.powi(hi_decade));
     let n = rows.len();
-    // Row i (from the top) sits at segment n - 1 - i.
-    let label_of = |v: &SegmentValue<usize>| match v {
-        SegmentValue::CenterOf(k) if *k < n => stage_label(rows[n - 1 - k].0).to_string(),
-        _ => String::new(),
+    // Row i (from the top) sits at y = n - 1 - i.
+    let label_of = |y: &f64| {
+        let k = y.round();
+        if (y - k).abs() > 1e-6 || k < 0.0 || k as usize >= n {
+            return String::new();
+        }
+        stage_label(rows[n - 1 - k as usize].0).to_string()
     };
+    // Ticks at 1, 2 and 5 of every decade.
+    let x_ticks: Vec<f64> = (lo_decade..hi_decade)
+        .flat_map(|e| [1.0, 2.0, 5.0].map(|m| m * 10f64.powi(e)))
+        .chain([hi])
+        .collect();
     let file = Path::new(&r.flight)
         .file_name()
         .map_or(r.flight.clone(), |f| f.to_string_lossy().into_owned());
@@ -521,7 +538,10 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             .margin_right(30)
             .x_label_area_size(X_LABEL_AREA)
             .y_label_area_size(130)
-            .build_cartesian_2d((lo..hi).log_scale(), (0..n).into_segmented())?;
+            .build_cartesian_2d(
+                (lo..hi).log_scale().with_key_points(x_ticks.clone()),
+                crate::plots::Ticked::new(-0.5..n as f64 - 0.5, (0..n).map(|k| k as f64).collect()),
+            )?;
         chart
             .configure_mesh()
             .disable_y_mesh()
@@ -530,11 +550,10 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             .label_style(ticks())
             .axis_desc_style(axis())
             .x_desc("latency [ms] (log scale)")
-            .y_labels(n)
             .x_label_formatter(&|v| short(*v))
             .y_label_formatter(&label_of)
             .draw()?;
-        let at = |i: usize| SegmentValue::CenterOf(n - 1 - i);
+        let at = |i: usize| (n - 1 - i) as f64;
         chart.draw_series(rows.iter().enumerate().map(|(i, (_, l))| {
             PathElement::new(
                 vec![(ms(l.p50), at(i)), (ms(l.max), at(i))],
@@ -557,8 +576,8 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             Text::new(
                 format!(
                     "p50 {} \u{b7} p99 {} ms",
-                    short(ms(l.p50)),
-                    short(ms(l.p99))
+                    significant(ms(l.p50)),
+                    significant(ms(l.p99))
                 ),
                 (ms(l.max) * 1.35, at(i)),
                 TextStyle::from(ticks()).pos(Pos::new(HPos::Left, VPos::Center)),
@@ -569,8 +588,8 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             chart
                 .draw_series(std::iter::once(PathElement::new(
                     vec![
-                        (period, SegmentValue::Exact(0)),
-                        (period, SegmentValue::Last),
+                        (period, -0.5),
+                        (period, n as f64 - 0.5),
                     ],
                     style,
                 )))?

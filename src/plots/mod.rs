@@ -307,6 +307,36 @@ impl MapView {
     }
 }
 
+/// The corner of the plotting area `x` by `y` with the fewest of `points` under a
+/// legend-sized box (a third wide, a quarter high), where the legend hides the least.
+pub fn quiet_corner(
+    points: impl IntoIterator<Item = (f64, f64)>,
+    x: &std::ops::Range<f64>,
+    y: &std::ops::Range<f64>,
+) -> SeriesLabelPosition {
+    let (w, h) = (x.end - x.start, y.end - y.start);
+    let mut counts = [0usize; 4];
+    for (px, py) in points {
+        let (fx, fy) = ((px - x.start) / w, (py - y.start) / h);
+        let (left, right) = (fx < 1.0 / 3.0, fx > 2.0 / 3.0);
+        let (low, high) = (fy < 0.25, fy > 0.75);
+        for (i, inside) in [high && right, high && left, low && right, low && left]
+            .into_iter()
+            .enumerate()
+        {
+            counts[i] += usize::from(inside);
+        }
+    }
+    let corners = [
+        SeriesLabelPosition::UpperRight,
+        SeriesLabelPosition::UpperLeft,
+        SeriesLabelPosition::LowerRight,
+        SeriesLabelPosition::LowerLeft,
+    ];
+    let quietest = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    corners[quietest].clone()
+}
+
 /// A legend in the embedded font on a white box, at `position`.
 pub fn legend<'a, 'b: 'a, CT: plotters::coord::CoordTranslate>(
     chart: &mut ChartContext<'a, BitMapBackend<'b>, CT>,

@@ -4,7 +4,7 @@ use aeos_sim::scene::Scene;
 use glam::DVec3;
 use plotters::prelude::*;
 
-use super::{colour_bar, legend, viridis, MapView};
+use super::{colour_bar, legend, quiet_corner, viridis, MapView};
 
 const PATH: RGBColor = RGBColor(220, 30, 30);
 
@@ -29,7 +29,11 @@ pub fn top_view(scene: &Scene, out: &Path) -> anyhow::Result<()> {
     let (z_lo, z_hi) = height_range(&below);
     let z_hi = z_hi.max(z_lo + 0.1);
     let shade = |z: f64| viridis((z - z_lo) / (z_hi - z_lo));
-    let view = MapView::new(((min.x, min.y), (max.x, max.y)), 1200, 1000);
+    // What there is to see: the surface near the path, and the path.
+    let seen = below.iter().chain(&scene.path).map(|p| (p.x, p.y));
+    let bounds = super::bounds(seen, 1.0).unwrap_or(((min.x, min.y), (max.x, max.y)));
+    let view = MapView::new(bounds, 1200, 1000);
+    let corner = quiet_corner(scene.path.iter().map(|p| (p.x, p.y)), &view.x, &view.y);
     let title = format!("Scene {} from above", scene.name);
     let subtitle = format!(
         "surface below {cut:.1} m (1 m above the highest point of the flight), shaded by height; \
@@ -43,10 +47,10 @@ pub fn top_view(scene: &Scene, out: &Path) -> anyhow::Result<()> {
         chart.draw_series(
             below
                 .iter()
-                .map(|p| Pixel::new((p.x, p.y), shade(p.z).mix(0.25))),
+                .map(|p| Pixel::new((p.x, p.y), shade(p.z).mix(0.35))),
         )?;
         draw_path(&mut chart, &scene.path, 2)?;
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        legend(&mut chart, corner)?;
         colour_bar(&bar, (z_lo, z_hi), "surface height z [m]", view.bar(), shade)?;
         Ok(())
     })
@@ -74,6 +78,7 @@ pub fn scan_view(
         anyhow::bail!("the scan has no points to draw");
     };
     let view = MapView::new(bounds, 1000, 1000);
+    let corner = quiet_corner(points.iter().map(|(p, _)| (p.x, p.y)), &view.x, &view.y);
     let period = labels.period_ms;
     let colour = |ms: f64| viridis(ms / period.max(1e-9));
     let title = format!(
@@ -95,7 +100,7 @@ pub fn scan_view(
                 .map(|(p, t)| Circle::new((p.x, p.y), 1, colour(t * period).filled())),
         )?;
         draw_path(&mut chart, sensor_track, 3)?;
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        legend(&mut chart, corner)?;
         colour_bar(&bar, (0.0, period), "time in the scan [ms]", view.bar(), colour)?;
         Ok(())
     })

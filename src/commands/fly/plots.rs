@@ -16,7 +16,7 @@ use plotters::prelude::*;
 use super::report::{FlightSeries, FlightSummary};
 use crate::plots::{
     axis, colour_bar, decimals_for, draw_png, fixed, legend, short, ticks, titled, viridis,
-    BarLayout, MapView, Ticked, BAR_AREA, GRID, MARGIN, X_LABEL_AREA, Y_LABEL_AREA,
+    quiet_corner, BarLayout, MapView, Ticked, BAR_AREA, GRID, MARGIN, X_LABEL_AREA, Y_LABEL_AREA,
 };
 
 const TRUTH: RGBColor = RGBColor(120, 120, 120);
@@ -73,6 +73,7 @@ pub fn trajectory(series: &FlightSeries, summary: &FlightSummary, path: &Path) -
     let worst = if worst > 0.0 { worst } else { 1.0 };
     let colour = |err: f64| viridis(err / worst);
     let view = MapView::new(bounds, 900, 1000);
+    let corner = quiet_corner(truth.iter().copied(), &view.x, &view.y);
     let title = title("Trajectory from above", summary);
     let subtitle = flight_line(summary);
     draw_png(path, view.size, |root| {
@@ -98,7 +99,7 @@ pub fn trajectory(series: &FlightSeries, summary: &FlightSummary, path: &Path) -
                 .label("start")
                 .legend(|(x, y)| Circle::new((x + 12, y), 5, BLACK.filled()));
         }
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        legend(&mut chart, corner)?;
         colour_bar(&bar, (0.0, worst), "APE error [m]", view.bar(), colour)?;
         Ok(())
     })
@@ -170,7 +171,8 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
             }))?
             .label("measured angle (encoder), wrapped to [0, 2\u{3c0})")
             .legend(|(x, y)| Circle::new((x + 12, y), 3, MEASURED.filled()));
-        legend(&mut angle, SeriesLabelPosition::UpperRight)?;
+        let angles = series.rotor.iter().map(|&(t, a, _)| (t - t0, a.rem_euclid(TAU)));
+        legend(&mut angle, quiet_corner(angles, &times, &(0.0..TAU)))?;
 
         let mut speed = ChartBuilder::on(&bottom)
             .margin(MARGIN)
@@ -206,7 +208,8 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
             ))?
             .label("commanded (controller)")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], commanded_style));
-        legend(&mut speed, SeriesLabelPosition::UpperRight)?;
+        let drawn = series.rotor.iter().map(|&(t, _, w)| (t - t0, w));
+        legend(&mut speed, quiet_corner(drawn.chain(commanded.iter().copied()), &times, &speed_range))?;
         Ok(())
     })
 }
@@ -381,7 +384,7 @@ pub fn panorama(
                 .label("lowest U")
                 .legend(|(x, y)| TriangleMarker::new((x + 12, y), 6, MEASURED.filled()));
         }
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
+        legend(&mut chart, quiet_corner(samples.iter().copied(), &(0.0..360.0), &(lo..hi)))?;
         Ok(())
     })
 }
