@@ -481,7 +481,10 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
         anyhow::bail!("no stage latency to draw");
     }
     let ms = |us: u64| us.max(1) as f64 * 1e-3;
-    let smallest = rows.iter().map(|(_, l)| ms(l.p50)).fold(f64::INFINITY, f64::min);
+    let smallest = rows
+        .iter()
+        .map(|(_, l)| ms(l.p50))
+        .fold(f64::INFINITY, f64::min);
     let largest = rows
         .iter()
         .map(|(_, l)| ms(l.max))
@@ -521,7 +524,11 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
         r.dropped_scans,
         r.late_commands,
         r.log_seconds,
-        if r.stress.is_some() { "; under stress" } else { "" }
+        if r.stress.is_some() {
+            "; under stress"
+        } else {
+            ""
+        }
     );
     let marks: [(&str, fn(&LatencyUs) -> u64); 5] = [
         ("p50", |l| l.p50),
@@ -568,7 +575,11 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
                 .map(|(i, (_, l))| (ms(value(l)), at(i)))
                 .collect();
             chart
-                .draw_series(points.into_iter().map(|p| Circle::new(p, 7, colour.filled())))?
+                .draw_series(
+                    points
+                        .into_iter()
+                        .map(|p| Circle::new(p, 7, colour.filled())),
+                )?
                 .label(*name)
                 .legend(move |(x, y)| Circle::new((x + 10, y), 6, colour.filled()));
         }
@@ -587,10 +598,7 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             let style = RGBColor(220, 30, 30).stroke_width(2);
             chart
                 .draw_series(std::iter::once(PathElement::new(
-                    vec![
-                        (period, -0.5),
-                        (period, n as f64 - 0.5),
-                    ],
+                    vec![(period, -0.5), (period, n as f64 - 0.5)],
                     style,
                 )))?
                 .label(format!("scan period ({} ms)", short(period)))

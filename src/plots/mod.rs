@@ -83,7 +83,11 @@ pub fn titled<'a>(area: &Area<'a>, title: &str, subtitle: &str) -> anyhow::Resul
         TextStyle::from((SANS, size).into_font()).pos(Pos::new(HPos::Center, VPos::Top))
     };
     top.draw_text(title, &style(TITLE), (centre, 10))?;
-    top.draw_text(subtitle, &style(SUBTITLE).color(&RGBColor(70, 70, 70)), (centre, 44))?;
+    top.draw_text(
+        subtitle,
+        &style(SUBTITLE).color(&RGBColor(70, 70, 70)),
+        (centre, 44),
+    )?;
     Ok(rest)
 }
 
@@ -105,7 +109,11 @@ pub fn viridis(t: f64) -> RGBColor {
         [94.0, 201.0, 98.0],
         [253.0, 231.0, 37.0],
     ];
-    let t = if t.is_finite() { t.clamp(0.0, 1.0) } else { 0.0 } * 4.0;
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    } * 4.0;
     let i = (t.floor() as usize).min(3);
     let f = t - i as f64;
     let mix = |c: usize| (STOPS[i][c] + (STOPS[i + 1][c] - STOPS[i][c]) * f).round() as u8;
@@ -254,7 +262,10 @@ impl MapView {
     /// The world rectangle `bounds` on a plotting area at most `max_px` on its longer side,
     /// in a picture at least `min_width` wide.
     pub fn new(bounds: ((f64, f64), (f64, f64)), max_px: u32, min_width: u32) -> Self {
-        let frame = (Y_LABEL_AREA + 2 * MARGIN + BAR_AREA, TITLE_HEIGHT + 2 * MARGIN + X_LABEL_AREA);
+        let frame = (
+            Y_LABEL_AREA + 2 * MARGIN + BAR_AREA,
+            TITLE_HEIGHT + 2 * MARGIN + X_LABEL_AREA,
+        );
         let min_plot = (min_width.saturating_sub(frame.0).max(300), 300);
         let ((w, h), x, y) = equal_aspect(bounds, max_px, min_plot);
         Self {
@@ -308,7 +319,7 @@ impl MapView {
 }
 
 /// The corner of the plotting area `x` by `y` with the fewest of `points` under a
-/// legend-sized box (a third wide, a quarter high), where the legend hides the least.
+/// legend-sized box (two fifths wide, three tenths high), where the legend hides the least.
 pub fn quiet_corner(
     points: impl IntoIterator<Item = (f64, f64)>,
     x: &std::ops::Range<f64>,
@@ -318,8 +329,8 @@ pub fn quiet_corner(
     let mut counts = [0usize; 4];
     for (px, py) in points {
         let (fx, fy) = ((px - x.start) / w, (py - y.start) / h);
-        let (left, right) = (fx < 1.0 / 3.0, fx > 2.0 / 3.0);
-        let (low, high) = (fy < 0.25, fy > 0.75);
+        let (left, right) = (fx < 0.42, fx > 0.58);
+        let (low, high) = (fy < 0.3, fy > 0.7);
         for (i, inside) in [high && right, high && left, low && right, low && left]
             .into_iter()
             .enumerate()

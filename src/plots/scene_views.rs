@@ -51,7 +51,13 @@ pub fn top_view(scene: &Scene, out: &Path) -> anyhow::Result<()> {
         )?;
         draw_path(&mut chart, &scene.path, 2)?;
         legend(&mut chart, corner)?;
-        colour_bar(&bar, (z_lo, z_hi), "surface height z [m]", view.bar(), shade)?;
+        colour_bar(
+            &bar,
+            (z_lo, z_hi),
+            "surface height z [m]",
+            view.bar(),
+            shade,
+        )?;
         Ok(())
     })
 }
@@ -81,10 +87,7 @@ pub fn scan_view(
     let corner = quiet_corner(points.iter().map(|(p, _)| (p.x, p.y)), &view.x, &view.y);
     let period = labels.period_ms;
     let colour = |ms: f64| viridis(ms / period.max(1e-9));
-    let title = format!(
-        "One {} scan in {} from above",
-        labels.sensor, labels.scene
-    );
+    let title = format!("One {} scan in {} from above", labels.sensor, labels.scene);
     let subtitle = format!(
         "{} points in the world frame coloured by their time in the {period:.0} ms scan; \
          rotor at {:.1} rad/s",
@@ -101,17 +104,31 @@ pub fn scan_view(
         )?;
         draw_path(&mut chart, sensor_track, 3)?;
         legend(&mut chart, corner)?;
-        colour_bar(&bar, (0.0, period), "time in the scan [ms]", view.bar(), colour)?;
+        colour_bar(
+            &bar,
+            (0.0, period),
+            "time in the scan [ms]",
+            view.bar(),
+            colour,
+        )?;
         Ok(())
     })
 }
 
 /// A path in red, its start as a black dot, both in the legend.
-fn draw_path(chart: &mut super::MapChart<'_, '_>, path: &[DVec3], width: u32) -> anyhow::Result<()> {
+fn draw_path(
+    chart: &mut super::MapChart<'_, '_>,
+    path: &[DVec3],
+    width: u32,
+) -> anyhow::Result<()> {
     let style = PATH.stroke_width(width);
     chart
         .draw_series(LineSeries::new(path.iter().map(|p| (p.x, p.y)), style))?
-        .label(if width > 2 { "sensor during the scan" } else { "flight path" })
+        .label(if width > 2 {
+            "sensor during the scan"
+        } else {
+            "flight path"
+        })
         .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
     if let Some(start) = path.first() {
         chart

@@ -15,11 +15,11 @@ use plotters::prelude::*;
 
 use super::report::{FlightSeries, FlightSummary};
 use crate::plots::{
-    axis, colour_bar, decimals_for, draw_png, fixed, legend, short, ticks, titled, viridis,
-    quiet_corner, BarLayout, MapView, Ticked, BAR_AREA, GRID, MARGIN, X_LABEL_AREA, Y_LABEL_AREA,
+    axis, colour_bar, decimals_for, draw_png, fixed, legend, quiet_corner, short, ticks, titled,
+    viridis, BarLayout, MapView, Ticked, BAR_AREA, GRID, MARGIN, X_LABEL_AREA, Y_LABEL_AREA,
 };
 
-const TRUTH: RGBColor = RGBColor(120, 120, 120);
+const TRUTH: RGBColor = RGBColor(40, 40, 40);
 const MEASURED: RGBColor = RGBColor(40, 90, 200);
 const COMMANDED: RGBColor = RGBColor(20, 20, 20);
 const EMPTY: RGBColor = RGBColor(225, 225, 225);
@@ -57,9 +57,13 @@ fn start_s(series: &FlightSeries) -> f64 {
         .unwrap_or(0.0)
 }
 
-/// `trajectory.png`: the true path in grey, the aligned estimate's positions coloured by
-/// their error, and the colour bar of the error in m.
-pub fn trajectory(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> anyhow::Result<()> {
+/// `trajectory.png`: the aligned estimate's positions coloured by their error, the true path
+/// over them as a thin dark line, and the colour bar of the error in m.
+pub fn trajectory(
+    series: &FlightSeries,
+    summary: &FlightSummary,
+    path: &Path,
+) -> anyhow::Result<()> {
     let truth: Vec<(f64, f64)> = series
         .truth
         .iter()
@@ -79,11 +83,6 @@ pub fn trajectory(series: &FlightSeries, summary: &FlightSummary, path: &Path) -
     draw_png(path, view.size, |root| {
         let (main, bar) = view.split(root, &title, &subtitle)?;
         let mut chart = view.chart(&main)?;
-        let truth_style = TRUTH.stroke_width(3);
-        chart
-            .draw_series(LineSeries::new(truth.iter().copied(), truth_style))?
-            .label("ground truth")
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], truth_style));
         chart
             .draw_series(
                 series
@@ -93,6 +92,12 @@ pub fn trajectory(series: &FlightSeries, summary: &FlightSummary, path: &Path) -
             )?
             .label("estimate (aligned), coloured by its error")
             .legend(move |(x, y)| Circle::new((x + 12, y), 4, colour(worst * 0.6).filled()));
+        // The truth on top, thin, so that it shows through the estimate.
+        let truth_style = TRUTH.stroke_width(1);
+        chart
+            .draw_series(LineSeries::new(truth.iter().copied(), truth_style))?
+            .label("ground truth")
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], truth_style));
         if let Some(&start) = truth.first() {
             chart
                 .draw_series(std::iter::once(Circle::new(start, 6, BLACK.filled())))?
@@ -127,7 +132,8 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
         .filter(|w| w.is_finite());
     let (lo, hi) = speeds.fold((0.0f64, 0.0f64), |(lo, hi), w| (lo.min(w), hi.max(w)));
     let pad = ((hi - lo) * 0.08).max(0.5);
-    let speed_range = (lo - pad)..(hi + pad);
+    // Headroom above the curves for the legend.
+    let speed_range = (lo - pad)..(hi + pad + (hi - lo) * 0.3);
     let time_decimals = decimals_for(times.end);
     let speed_decimals = decimals_for(hi - lo + 2.0 * pad);
     // The commanded speed holds until the next command: a step line.
@@ -161,18 +167,16 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
             .bold_line_style(GRID)
             .label_style(ticks())
             .axis_desc_style(axis())
-            .y_desc("rotor angle [rad]")
+            .y_desc("rotor angle (encoder) [rad]")
             .x_label_formatter(&|v| fixed(*v, time_decimals))
             .y_label_formatter(&|v| quarter_turns(*v))
             .draw()?;
-        angle
-            .draw_series(series.rotor.iter().map(|&(t, a, _)| {
-                Circle::new((t - t0, a.rem_euclid(TAU)), 1, MEASURED.filled())
-            }))?
-            .label("measured angle (encoder), wrapped to [0, 2\u{3c0})")
-            .legend(|(x, y)| Circle::new((x + 12, y), 3, MEASURED.filled()));
-        let angles = series.rotor.iter().map(|&(t, a, _)| (t - t0, a.rem_euclid(TAU)));
-        legend(&mut angle, quiet_corner(angles, &times, &(0.0..TAU)))?;
+        angle.draw_series(
+            series
+                .rotor
+                .iter()
+                .map(|&(t, a, _)| Circle::new((t - t0, a.rem_euclid(TAU)), 1, MEASURED.filled())),
+        )?;
 
         let mut speed = ChartBuilder::on(&bottom)
             .margin(MARGIN)
@@ -209,7 +213,10 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
             .label("commanded (controller)")
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], commanded_style));
         let drawn = series.rotor.iter().map(|&(t, _, w)| (t - t0, w));
-        legend(&mut speed, quiet_corner(drawn.chain(commanded.iter().copied()), &times, &speed_range))?;
+        legend(
+            &mut speed,
+            quiet_corner(drawn.chain(commanded.iter().copied()), &times, &speed_range),
+        )?;
         Ok(())
     })
 }
@@ -261,10 +268,13 @@ pub fn panorama(
     let (w, h) = (PANORAMA_HI_WIDTH, PANORAMA_HI_HEIGHT);
     let (deg_u, deg_v) = (360.0 / w as f64, 180.0 / h as f64);
 
-    let title = title(&format!("Panorama at the last pose (t = {at_s:.1} s)"), summary);
+    let title = title(
+        &format!("Panorama at the last pose (t = {at_s:.1} s)"),
+        summary,
+    );
     let subtitle = format!(
         "range to the nearest surface per 1\u{b0} bin around the body, from the LIO's registered scans; \
-         grey: nothing seen; {}",
+         grey: nothing seen; {} flight",
         summary.mode
     );
     let (pano_w, pano_h) = (900, 450);
@@ -331,9 +341,9 @@ pub fn panorama(
             })
             .collect();
         samples.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let (lo, hi) = samples
-            .iter()
-            .fold((f64::INFINITY, 0.0f64), |(lo, hi), s| (lo.min(s.1), hi.max(s.1)));
+        let (lo, hi) = samples.iter().fold((f64::INFINITY, 0.0f64), |(lo, hi), s| {
+            (lo.min(s.1), hi.max(s.1))
+        });
         if samples.is_empty() {
             return Ok(());
         }
@@ -343,7 +353,8 @@ pub fn panorama(
         let samples: Vec<(f64, f64)> = samples.iter().map(|&(a, u)| (a, u / unit)).collect();
         let (lo, hi) = (lo / unit, hi / unit);
         let pad = ((hi - lo) * 0.15).max(hi * 0.01);
-        let (lo, hi) = ((lo - pad).max(0.0), hi + pad);
+        // Headroom above the curve for the legend.
+        let (lo, hi) = ((lo - pad).max(0.0), hi + 4.0 * pad);
         let u_decimals = decimals_for(hi - lo);
         let (plot, _) = lower.split_horizontally(width - BAR_AREA);
         let mut chart = ChartBuilder::on(&plot)
@@ -380,11 +391,18 @@ pub fn panorama(
             .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], now_style));
         if let Some(best) = samples.iter().min_by(|a, b| a.1.total_cmp(&b.1)) {
             chart
-                .draw_series(std::iter::once(TriangleMarker::new(*best, 8, MEASURED.filled())))?
+                .draw_series(std::iter::once(TriangleMarker::new(
+                    *best,
+                    8,
+                    MEASURED.filled(),
+                )))?
                 .label("lowest U")
                 .legend(|(x, y)| TriangleMarker::new((x + 12, y), 6, MEASURED.filled()));
         }
-        legend(&mut chart, quiet_corner(samples.iter().copied(), &(0.0..360.0), &(lo..hi)))?;
+        legend(
+            &mut chart,
+            quiet_corner(samples.iter().copied(), &(0.0..360.0), &(lo..hi)),
+        )?;
         Ok(())
     })
 }
