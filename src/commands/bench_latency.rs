@@ -471,7 +471,7 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
     use plotters::prelude::*;
     use plotters::style::text_anchor::{HPos, Pos, VPos};
 
-    use crate::plots::{axis, legend, short, ticks, titled, viridis, MARGIN, X_LABEL_AREA};
+    use crate::plots::{axis, short, ticks, titled, viridis, MARGIN, X_LABEL_AREA};
 
     let rows: Vec<(&str, &LatencyUs)> = ORDER
         .iter()
@@ -538,11 +538,14 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
         ("max", |l| l.max),
     ];
     let height = crate::plots::TITLE_HEIGHT + 2 * MARGIN + X_LABEL_AREA + 70 * n as u32 + 20;
-    crate::plots::draw_png(path, (1150, height), |root| {
+    const KEY: u32 = 200;
+    crate::plots::draw_png(path, (1250, height), |root| {
         let rest = titled(root, &title, &subtitle)?;
-        let mut chart = ChartBuilder::on(&rest)
+        // The legend in a column of its own, so that it never hides a row.
+        let (plot, key) = rest.split_horizontally(rest.dim_in_pixel().0 - KEY);
+        let mut chart = ChartBuilder::on(&plot)
             .margin(MARGIN)
-            .margin_right(30)
+            .margin_right(10)
             .x_label_area_size(X_LABEL_AREA)
             .y_label_area_size(130)
             .build_cartesian_2d(
@@ -567,21 +570,17 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
                 RGBColor(150, 150, 150).stroke_width(3),
             )
         }))?;
+        let text = TextStyle::from(ticks()).pos(Pos::new(HPos::Left, VPos::Center));
+        let key_row = |k: usize| (MARGIN + 14 + 26 * k as u32) as i32;
         for (k, (name, value)) in marks.iter().enumerate() {
             let colour = viridis(k as f64 / 4.0);
-            let points: Vec<_> = rows
-                .iter()
-                .enumerate()
-                .map(|(i, (_, l))| (ms(value(l)), at(i)))
-                .collect();
-            chart
-                .draw_series(
-                    points
-                        .into_iter()
-                        .map(|p| Circle::new(p, 7, colour.filled())),
-                )?
-                .label(*name)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 6, colour.filled()));
+            chart.draw_series(
+                rows.iter()
+                    .enumerate()
+                    .map(|(i, (_, l))| Circle::new((ms(value(l)), at(i)), 7, colour.filled())),
+            )?;
+            key.draw(&Circle::new((18, key_row(k)), 7, colour.filled()))?;
+            key.draw(&Text::new(*name, (36, key_row(k)), text.clone()))?;
         }
         chart.draw_series(rows.iter().enumerate().map(|(i, (_, l))| {
             Text::new(
@@ -596,15 +595,18 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
         }))?;
         if let Some(period) = period_ms {
             let style = RGBColor(220, 30, 30).stroke_width(2);
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(period, -0.5), (period, n as f64 - 0.5)],
-                    style,
-                )))?
-                .label(format!("scan period ({} ms)", short(period)))
-                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![(period, -0.5), (period, n as f64 - 0.5)],
+                style,
+            )))?;
+            let y = key_row(marks.len());
+            key.draw(&PathElement::new(vec![(8, y), (28, y)], style))?;
+            key.draw(&Text::new(
+                format!("scan period ({} ms)", short(period)),
+                (36, y),
+                text.clone(),
+            ))?;
         }
-        legend(&mut chart, SeriesLabelPosition::UpperRight)?;
         Ok(())
     })
 }
