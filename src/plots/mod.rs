@@ -275,6 +275,25 @@ impl MapView {
         }
     }
 
+    /// Where the legend of `entries` lines goes: the corner with the fewest of `points`, or,
+    /// when every corner holds some, a strip added above them (same scale) for it.
+    pub fn legend_corner(
+        &mut self,
+        points: impl IntoIterator<Item = (f64, f64)>,
+        entries: usize,
+    ) -> SeriesLabelPosition {
+        let (corner, hidden) = quietest(points, &self.x, &self.y);
+        if hidden == 0 {
+            return corner;
+        }
+        let plot_h = self.size.1 - (TITLE_HEIGHT + 2 * MARGIN + X_LABEL_AREA);
+        let metres_per_px = (self.y.end - self.y.start) / plot_h as f64;
+        let strip = 36 + 22 * entries as u32;
+        self.y.end += strip as f64 * metres_per_px;
+        self.size.1 += strip;
+        SeriesLabelPosition::UpperRight
+    }
+
     /// Draws the title; the chart's area and the colour bar's.
     pub fn split<'a>(
         &self,
@@ -325,6 +344,15 @@ pub fn quiet_corner(
     x: &std::ops::Range<f64>,
     y: &std::ops::Range<f64>,
 ) -> SeriesLabelPosition {
+    quietest(points, x, y).0
+}
+
+/// [`quiet_corner`] and how many points are under it.
+fn quietest(
+    points: impl IntoIterator<Item = (f64, f64)>,
+    x: &std::ops::Range<f64>,
+    y: &std::ops::Range<f64>,
+) -> (SeriesLabelPosition, usize) {
     let (w, h) = (x.end - x.start, y.end - y.start);
     let mut counts = [0usize; 4];
     for (px, py) in points {
@@ -344,8 +372,8 @@ pub fn quiet_corner(
         SeriesLabelPosition::LowerRight,
         SeriesLabelPosition::LowerLeft,
     ];
-    let quietest = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
-    corners[quietest].clone()
+    let i = (0..4).min_by_key(|&i| counts[i]).unwrap_or(0);
+    (corners[i].clone(), counts[i])
 }
 
 /// A legend in the embedded font on a white box, at `position`.

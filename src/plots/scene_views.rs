@@ -4,7 +4,7 @@ use aeos_sim::scene::Scene;
 use glam::DVec3;
 use plotters::prelude::*;
 
-use super::{colour_bar, legend, quiet_corner, viridis, MapView};
+use super::{colour_bar, legend, viridis, MapView};
 
 const PATH: RGBColor = RGBColor(220, 30, 30);
 
@@ -32,8 +32,8 @@ pub fn top_view(scene: &Scene, out: &Path) -> anyhow::Result<()> {
     // What there is to see: the surface near the path, and the path.
     let seen = below.iter().chain(&scene.path).map(|p| (p.x, p.y));
     let bounds = super::bounds(seen, 1.0).unwrap_or(((min.x, min.y), (max.x, max.y)));
-    let view = MapView::new(bounds, 1200, 1000);
-    let corner = quiet_corner(scene.path.iter().map(|p| (p.x, p.y)), &view.x, &view.y);
+    let mut view = MapView::new(bounds, 1200, 1000);
+    let corner = view.legend_corner(scene.path.iter().map(|p| (p.x, p.y)), 2);
     let title = format!("Scene {} from above", scene.name);
     let subtitle = format!(
         "surface below {cut:.1} m (1 m above the highest point of the flight), shaded by height; \
@@ -83,8 +83,8 @@ pub fn scan_view(
     let Some(bounds) = super::bounds(points.iter().map(|(p, _)| (p.x, p.y)), 1.0) else {
         anyhow::bail!("the scan has no points to draw");
     };
-    let view = MapView::new(bounds, 1000, 1000);
-    let corner = quiet_corner(points.iter().map(|(p, _)| (p.x, p.y)), &view.x, &view.y);
+    let mut view = MapView::new(bounds, 1000, 1000);
+    let corner = view.legend_corner(points.iter().map(|(p, _)| (p.x, p.y)), 2);
     let period = labels.period_ms;
     let colour = |ms: f64| viridis(ms / period.max(1e-9));
     let title = format!("One {} scan in {} from above", labels.sensor, labels.scene);

@@ -76,8 +76,9 @@ pub fn trajectory(
     let worst = series.errors.iter().map(|e| e.2).fold(0.0, f64::max);
     let worst = if worst > 0.0 { worst } else { 1.0 };
     let colour = |err: f64| viridis(err / worst);
-    let view = MapView::new(bounds, 900, 1000);
-    let corner = quiet_corner(truth.iter().copied(), &view.x, &view.y);
+    let mut view = MapView::new(bounds, 900, 1000);
+    let estimate = series.errors.iter().map(|(_, p, _)| (p.x, p.y));
+    let corner = view.legend_corner(truth.iter().copied().chain(estimate), 3);
     let title = title("Trajectory from above", summary);
     let subtitle = flight_line(summary);
     draw_png(path, view.size, |root| {
