@@ -189,7 +189,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
         initial_rotor_speed: 8.0,
         ..SimConfig::default()
     };
-    let sensor = config.sensor.name();
+    let sensor = config.sensor.name.clone();
     let mut sim = Sim::new(scene.clone(), trajectory, config)?;
     let mut frame = sim.new_frame();
     // Let the rotor spin up, then draw one scan.
@@ -220,7 +220,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
     let scan = out.join(format!("{}-scan.png", kind.name()));
     let labels = crate::plots::scene_views::ScanLabels {
         scene: kind.name(),
-        sensor,
+        sensor: &sensor,
         rotor_speed_rad_s: 8.0,
         period_ms: period * 1e-6,
     };
