@@ -1,19 +1,16 @@
 //! Odometry accuracy on simulated flights: the simulator, ingest and LIO cores in lockstep,
 //! APE (SE(3)-aligned, as evo computes it) against the simulator's truth.
 
-use std::sync::Arc;
-
-use aeos_ingest::{Ingest, IngestConfig};
-use aeos_lio::odometry::{Lio, LioConfig};
-use aeos_sim::motion::{Trajectory, TumSample};
-use aeos_sim::scene::{Scene, SceneKind};
-use aeos_sim::{Sim, SimConfig};
-use aeos_types::{Encoder, Imu, LidarScan};
+use aeos_ingest::IngestConfig;
+use aeos_lio::odometry::LioConfig;
+use aeos_pipeline::{ClosedLoop, ClosedLoopConfig, Produced, Recorder, Start};
+use aeos_sim::motion::TumSample;
+use aeos_sim::scene::SceneKind;
+use aeos_sim::{FlightPlan, SimConfig};
+use aeos_types::MonotonicClock;
 use glam::{DQuat, DVec3};
 
 use crate::ape::{ape_se3_or_origin, ApeResult};
-
-const START: u64 = 1_000_000_000_000;
 
 /// The truth and the estimate at each scan's end, and what went wrong.
 pub struct LockstepFlight {
@@ -34,29 +31,32 @@ pub struct LockstepFlight {
     pub scan_points: Vec<usize>,
 }
 
-/// Flies `seconds` of a scene with the rotor at `rotor_speed` (rad/s).
+/// Flies `seconds` of a scene with the rotor at `rotor_speed` (rad/s): the closed loop
+/// with the odometry alone, the rotor commanded at a fixed speed.
 pub fn fly_lockstep(
     kind: SceneKind,
     seconds: f64,
     rotor_speed: f64,
     seed: u64,
 ) -> Result<LockstepFlight, String> {
-    let scene = Arc::new(Scene::generate(kind, seed).map_err(|e| e.to_string())?);
-    let trajectory =
-        Trajectory::along_path(&scene.path, scene.speed, 1.0, START).map_err(|e| e.to_string())?;
-    let truth_of = trajectory.clone();
-    let config = SimConfig {
+    let plan = FlightPlan {
+        scene: Some(kind.name().to_string()),
         seed,
-        initial_rotor_speed: rotor_speed,
-        ..SimConfig::default()
+        ..FlightPlan::default()
     };
-    let mut sim = Sim::new(scene, trajectory, config).map_err(|e| e.to_string())?;
-    let mut frame = sim.new_frame();
-    let mut ingest = Ingest::new(IngestConfig::default()).map_err(|e| e.to_string())?;
-    let mut lio = Lio::new(LioConfig::default());
-    let mut imu: Imu = bytemuck::Zeroable::zeroed();
-    let mut encoder: Encoder = bytemuck::Zeroable::zeroed();
-    let mut scan = bytemuck::zeroed_box::<LidarScan>();
+    let (scene, trajectory) = plan.load().map_err(|e| e.to_string())?;
+    let config = ClosedLoopConfig {
+        sim: SimConfig {
+            seed,
+            initial_rotor_speed: rotor_speed,
+            ..SimConfig::default()
+        },
+        ingest: IngestConfig::default(),
+        lio: LioConfig::default(),
+        active: None,
+        start: Start::AtRest,
+    };
+    let mut closed_loop = ClosedLoop::new(scene, trajectory, config).map_err(|e| e.to_string())?;
     let mut flight = LockstepFlight {
         scene: kind.name(),
         truth: Vec::new(),
@@ -69,70 +69,32 @@ pub fn fly_lockstep(
         scan_cpu_ms: Vec::new(),
         scan_points: Vec::new(),
     };
+    let mut estimates: Vec<(u64, DVec3, DQuat)> = Vec::new();
+    let mut recorder = FlightRecorder {
+        flight: &mut flight,
+        estimates: &mut estimates,
+    };
     for _ in 0..(seconds * 10.0) as usize {
-        if !sim
-            .step(Some(rotor_speed), &mut frame)
-            .map_err(|e| e.to_string())?
-        {
+        let stepped = closed_loop
+            .step(Some(rotor_speed), &MonotonicClock, &mut recorder)
+            .map_err(|e| format!("{}: {e}", kind.name()))?;
+        if stepped.is_none() {
             break;
         }
-        for raw in &frame.imu {
-            ingest.push_imu(raw, &mut imu).map_err(|e| e.to_string())?;
-            lio.push_imu(&imu).map_err(|e| e.to_string())?;
-        }
-        for raw in &frame.encoder {
-            ingest
-                .push_encoder(raw, &mut encoder)
-                .map_err(|e| e.to_string())?;
-        }
-        for packet in frame.packets() {
-            ingest.push_packet(packet).map_err(|e| e.to_string())?;
-            while ingest.take_scan(&mut scan) {
-                let started = std::time::Instant::now();
-                // The odometry splits its loops over rayon threads: the process's CPU
-                // time counts them all (nothing else runs during the scan).
-                let cpu_started = process_cpu_ns();
-                let result = lio.process_scan(&scan);
-                flight
-                    .scan_cpu_ms
-                    .push((process_cpu_ns() - cpu_started) as f64 * 1e-6);
-                flight
-                    .scan_times_ms
-                    .push(started.elapsed().as_secs_f64() * 1e3);
-                flight.scan_points.push(scan.points().len());
-                match result {
-                    Ok(e) => {
-                        if let Some(u) = &e.update {
-                            tracing::debug!(
-                                "scan {}: {} points used, {} iterations, {} associations, {} matched",
-                                scan.trace.seq, e.points_used, u.iterations, u.associations, u.matched
-                            );
-                        }
-                        let q = e.state.rotation.quaternion();
-                        let t = e.time_ns as f64 * 1e-9;
-                        flight.estimate.push(TumSample {
-                            time_s: t,
-                            position: DVec3::new(
-                                e.state.position.x,
-                                e.state.position.y,
-                                e.state.position.z,
-                            ),
-                            orientation: DQuat::from_xyzw(q.i, q.j, q.k, q.w),
-                        });
-                        let pose = truth_of.pose_at(e.time_ns);
-                        flight.truth.push(TumSample {
-                            time_s: t,
-                            position: pose.translation,
-                            orientation: pose.rotation,
-                        });
-                    }
-                    Err(e) => {
-                        tracing::warn!("{}: {e}", kind.name());
-                        flight.failed_scans += 1;
-                    }
-                }
-            }
-        }
+    }
+    for (time_ns, position, orientation) in estimates {
+        let t = time_ns as f64 * 1e-9;
+        flight.estimate.push(TumSample {
+            time_s: t,
+            position,
+            orientation,
+        });
+        let pose = closed_loop.true_state_at(time_ns).pose;
+        flight.truth.push(TumSample {
+            time_s: t,
+            position: pose.translation,
+            orientation: pose.rotation,
+        });
     }
     flight.length_m = flight
         .truth
@@ -145,16 +107,39 @@ pub fn fly_lockstep(
     Ok(flight)
 }
 
-/// CPU time consumed by all threads of this process, ns.
-pub fn process_cpu_ns() -> u64 {
-    let mut now = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: a valid clock id and a valid out-pointer.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut now) };
-    if rc != 0 {
-        return 0;
-    }
-    now.tv_sec as u64 * 1_000_000_000 + now.tv_nsec as u64
+/// Keeps each scan's timing and each estimate.
+struct FlightRecorder<'a> {
+    flight: &'a mut LockstepFlight,
+    estimates: &'a mut Vec<(u64, DVec3, DQuat)>,
 }
+
+impl Recorder for FlightRecorder<'_> {
+    fn record(
+        &mut self,
+        produced: Produced<'_>,
+    ) -> Result<(), Box<dyn std::error::Error + Send + Sync>> {
+        match produced {
+            Produced::Scan(scan) => {
+                self.flight.scan_cpu_ms.push(scan.cpu_ns as f64 * 1e-6);
+                self.flight.scan_times_ms.push(scan.wall_ns as f64 * 1e-6);
+                self.flight.scan_points.push(scan.points);
+                if !scan.estimated {
+                    self.flight.failed_scans += 1;
+                }
+            }
+            Produced::Odometry(odometry) => {
+                let [x, y, z, w] = odometry.orientation;
+                self.estimates.push((
+                    odometry.time_ns,
+                    DVec3::from(odometry.position),
+                    DQuat::from_xyzw(x, y, z, w),
+                ));
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+}
+
+/// CPU time consumed by all threads of this process, ns.
+pub use aeos_types::clock::process_cpu_ns;
