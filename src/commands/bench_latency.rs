@@ -234,6 +234,10 @@ fn run_one(
         ])
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
+    let log = aeos_replay::FlightLog::open(&args.file)?;
+    if let Some(sensor) = crate::commands::log_sensor::sensor_section(&log)? {
+        table.insert("sensor".into(), sensor);
+    }
     let path = dir.join("onboard.toml");
     std::fs::write(&path, toml::to_string(&table)?)
         .with_context(|| format!("cannot write {}", path.display()))?;

@@ -7,6 +7,31 @@ use aeos_types::SensorModel;
 use anyhow::Context;
 use clap::Args;
 
+/// The `[sensor]` section that flies the sensor model `log` records, for stages started as
+/// processes; `None` (and a warning) when it records none.
+pub fn sensor_section(log: &FlightLog) -> anyhow::Result<Option<toml::Value>> {
+    let Some(model) = log.sensor_model()? else {
+        tracing::warn!(
+            "{} records no sensor model: the stages run with the configuration's [sensor]",
+            log.path().display()
+        );
+        return Ok(None);
+    };
+    let settings = aeos_types::SensorSettings {
+        preset: model.name.clone(),
+        mounting: Some(model.mounting),
+    };
+    if settings.to_model().ok().as_ref() != Some(&model) {
+        anyhow::bail!(
+            "{}: its sensor {:?} is not a preset with a mounting, which is all [sensor] can \
+             express yet",
+            log.path().display(),
+            model.name
+        );
+    }
+    Ok(Some(toml::Value::try_from(settings)?))
+}
+
 #[derive(Debug, Clone, Args)]
 pub struct SensorOverride {
     /// A sensor preset (mid360-tilted, narrow70) in place of the one the log records.

@@ -9,7 +9,7 @@ pub mod fly;
 pub mod latency_stats;
 mod lio;
 mod log;
-mod log_sensor;
+pub mod log_sensor;
 mod record;
 mod replay;
 mod service;
