@@ -1,68 +1,19 @@
 //! Which instruction set the per-point and per-pixel loops are compiled for.
 //!
 //! Each hot loop is written once, as plain branch-free Rust in an `#[inline(always)]` body,
-//! and instantiated twice: for the baseline target and, on x86_64, inside a
+//! and instantiated three times: for the baseline target and, on x86_64, inside a
 //! `#[target_feature(enable = "avx2,fma")]` function, where LLVM vectorises it 8 lanes wide
-//! instead of 4, and one with AVX-512 as well (16 lanes). Rust never contracts `a * b + c` into a fused multiply-add, and every
-//! operation used (add, mul, div, sqrt, min, max, compare, convert) is correctly rounded
-//! in both, so the two instantiations give bit-identical results (tests check it).
+//! instead of 4, and one with AVX-512 as well (16 lanes). Each call names an [`Isa`], the
+//! token of `aeos-isa` that only run-time detection creates. Rust never contracts
+//! `a * b + c` into a fused multiply-add, and every operation used (add, mul, div, sqrt,
+//! min, max, compare, convert) is correctly rounded in all, so the instantiations give
+//! bit-identical results (tests check it).
 
-/// The instruction set a kernel runs with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Isa {
-    /// The compilation target's baseline (SSE2 on x86_64).
-    Baseline,
-    /// AVX2 and FMA, detected at run time.
-    #[cfg(target_arch = "x86_64")]
-    Avx2Fma,
-    /// AVX-512 (F, VL, DQ, BW) with AVX2 and FMA, detected at run time: 16 lanes.
-    #[cfg(target_arch = "x86_64")]
-    Avx512,
-}
-
-impl Isa {
-    /// The best instruction set of this CPU (the detection is cached by std).
-    #[inline]
-    pub(crate) fn detect() -> Isa {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::is_x86_feature_detected as has;
-            let avx2_fma = has!("avx2") && has!("fma");
-            if avx2_fma
-                && has!("avx512f")
-                && has!("avx512vl")
-                && has!("avx512dq")
-                && has!("avx512bw")
-            {
-                return Isa::Avx512;
-            }
-            if avx2_fma {
-                return Isa::Avx2Fma;
-            }
-        }
-        Isa::Baseline
-    }
-
-    /// Every instruction set this CPU can run, baseline first (for tests).
-    #[cfg(test)]
-    pub(crate) fn all_available() -> Vec<Isa> {
-        let mut all = vec![Isa::Baseline];
-        #[cfg(target_arch = "x86_64")]
-        {
-            if Isa::detect() != Isa::Baseline {
-                all.push(Isa::Avx2Fma);
-            }
-            if Isa::detect() == Isa::Avx512 {
-                all.push(Isa::Avx512);
-            }
-        }
-        all
-    }
-}
+pub(crate) use aeos_isa::Isa;
 
 /// Defines `fn $name(isa: Isa, args...) -> ret` running `$body` compiled for `isa`.
 /// `$body` must be safe code; each instantiation for extra instruction sets is only called
-/// for its [`Isa`], which [`Isa::detect`] returns only when the CPU has them.
+/// for an [`Isa`] of its level, which only run-time detection creates.
 macro_rules! multiversion {
     (
         $(#[$meta:meta])*
@@ -86,16 +37,18 @@ macro_rules! multiversion {
                 body($($arg),*)
             }
 
-            match isa {
+            match isa.level() {
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `Isa::Avx2Fma` comes from `Isa::detect`, which checked that this
-                // CPU has AVX2 and FMA.
-                $crate::simd::Isa::Avx2Fma => unsafe { avx2_fma($($arg),*) },
+                // SAFETY: an `Isa` of level `Avx2Fma` exists only where run-time detection
+                // found AVX2 and FMA on this CPU.
+                aeos_isa::Level::Avx2Fma => unsafe { avx2_fma($($arg),*) },
                 #[cfg(target_arch = "x86_64")]
-                // SAFETY: `Isa::Avx512` comes from `Isa::detect`, which checked that this
-                // CPU has AVX-512 F, VL, DQ and BW, AVX2 and FMA.
-                $crate::simd::Isa::Avx512 => unsafe { avx512($($arg),*) },
-                $crate::simd::Isa::Baseline => body($($arg),*),
+                // SAFETY: an `Isa` of level `Avx512` or above exists only where run-time
+                // detection found AVX-512 F, VL, DQ and BW, AVX2 and FMA on this CPU.
+                aeos_isa::Level::Avx512 | aeos_isa::Level::Avx512Vnni => unsafe {
+                    avx512($($arg),*)
+                },
+                aeos_isa::Level::Baseline => body($($arg),*),
             }
         }
     };
