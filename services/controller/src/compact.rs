@@ -9,6 +9,8 @@
 //!   the scale `max(h) / 255`.
 //! - Layer 3 (256 x 4) and all biases: f32.
 
+use aeos_isa::Isa;
+
 use crate::cost_nn::{LearnedCost, OutputMapping};
 use crate::features::{NetworkInput, DEPTH_INPUTS, STATE_INPUTS};
 use crate::int8_dot::{DotKernel, ROW_BLOCK};
@@ -84,7 +86,7 @@ impl CompactCostMap {
             l3: l3.weights.clone(),
             b3: l3.bias.clone(),
             mapping: network.mapping(),
-            kernel: DotKernel::detect(&[DEPTH_INPUTS, HIDDEN]),
+            kernel: DotKernel::for_isa(Isa::detect(), &[DEPTH_INPUTS, HIDDEN]),
         }
     }
 
@@ -92,12 +94,10 @@ impl CompactCostMap {
         self.kernel
     }
 
-    /// The same network on another kernel; `None` if this CPU cannot run it.
-    pub fn with_kernel(mut self, kernel: DotKernel) -> Option<Self> {
-        kernel.supports(&[DEPTH_INPUTS, HIDDEN]).then(|| {
-            self.kernel = kernel;
-            self
-        })
+    /// The same network on the fastest kernel `isa` allows.
+    pub fn with_isa(mut self, isa: Isa) -> Self {
+        self.kernel = DotKernel::for_isa(isa, &[DEPTH_INPUTS, HIDDEN]);
+        self
     }
 
     /// Bytes of weights and scales.

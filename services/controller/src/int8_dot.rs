@@ -2,71 +2,97 @@
 //! accumulated in i32: AVX-512 VNNI, AVX2, or portable scalar code, chosen at run time.
 //! Integer arithmetic is exact, so every kernel gives bit-identical results.
 
+use aeos_isa::{Isa, Level};
+
 /// Rows processed together: the activation vector is loaded once for eight rows, and the
 /// eight accumulators hide the multiply-add latency.
 pub const ROW_BLOCK: usize = 8;
 
+/// A dot-product kernel this CPU runs, for rows of lengths it was chosen for: made only
+/// from an [`Isa`], the token of run-time detection.
+#[derive(Clone, Copy, PartialEq, Eq)]
+pub struct DotKernel {
+    kind: KernelKind,
+}
+
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DotKernel {
+enum KernelKind {
     /// `vpdpbusd` on 512-bit vectors (64 multiply-adds per instruction); lengths % 64 == 0.
+    #[cfg(target_arch = "x86_64")]
     Avx512Vnni,
     /// Widen to i16, `vpmaddwd`; lengths % 16 == 0.
+    #[cfg(target_arch = "x86_64")]
     Avx2,
     Scalar,
 }
 
-impl DotKernel {
-    /// The fastest kernel this CPU runs for rows of every length in `lengths`.
-    pub fn detect(lengths: &[usize]) -> DotKernel {
-        [DotKernel::Avx512Vnni, DotKernel::Avx2]
-            .into_iter()
-            .find(|k| k.supports(lengths))
-            .unwrap_or(DotKernel::Scalar)
-    }
-
-    /// Whether this CPU runs the kernel for rows of every length in `lengths`.
-    pub fn supports(self, lengths: &[usize]) -> bool {
-        let multiple = match self {
-            DotKernel::Avx512Vnni => 64,
-            DotKernel::Avx2 => 16,
-            DotKernel::Scalar => return true,
-        };
-        lengths.iter().all(|n| n % multiple == 0) && self.cpu_has()
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    fn cpu_has(self) -> bool {
+impl KernelKind {
+    /// The multiple of which every row length must be.
+    #[inline]
+    fn length_multiple(self) -> usize {
         match self {
-            DotKernel::Avx512Vnni => {
-                is_x86_feature_detected!("avx512f")
-                    && is_x86_feature_detected!("avx512bw")
-                    && is_x86_feature_detected!("avx512vnni")
-            }
-            DotKernel::Avx2 => is_x86_feature_detected!("avx2"),
-            DotKernel::Scalar => true,
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx512Vnni => 64,
+            #[cfg(target_arch = "x86_64")]
+            KernelKind::Avx2 => 16,
+            KernelKind::Scalar => 1,
         }
     }
+}
 
-    #[cfg(not(target_arch = "x86_64"))]
-    fn cpu_has(self) -> bool {
-        self == DotKernel::Scalar
+/// The kernel's name alone (`Avx512Vnni`, `Avx2`, `Scalar`), as logged.
+impl std::fmt::Debug for DotKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.kind.fmt(f)
+    }
+}
+
+impl DotKernel {
+    /// The portable kernel, for rows of any length.
+    pub const SCALAR: DotKernel = DotKernel {
+        kind: KernelKind::Scalar,
+    };
+
+    /// The fastest kernel `isa` allows for rows of every length in `lengths`.
+    pub fn for_isa(isa: Isa, lengths: &[usize]) -> DotKernel {
+        let candidates: &[KernelKind] = match isa.level() {
+            Level::Baseline => &[],
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx2Fma | Level::Avx512 => &[KernelKind::Avx2],
+            #[cfg(target_arch = "x86_64")]
+            Level::Avx512Vnni => &[KernelKind::Avx512Vnni, KernelKind::Avx2],
+        };
+        let kind = candidates
+            .iter()
+            .copied()
+            .find(|k| lengths.iter().all(|n| n % k.length_multiple() == 0))
+            .unwrap_or(KernelKind::Scalar);
+        DotKernel { kind }
     }
 
-    /// `out[r] = sum_i x[i] * rows[r * n + i]` for r < 8, n = x.len(). The caller chose
-    /// `self` with [`DotKernel::supports`] for n.
+    /// `out[r] = sum_i x[i] * rows[r * n + i]` for r < 8, n = x.len(), a length the kernel
+    /// was chosen for.
     #[inline]
     pub fn dot_rows(self, x: &[u8], rows: &[i8]) -> [i32; ROW_BLOCK] {
         let n = x.len();
         assert_eq!(rows.len(), ROW_BLOCK * n, "weight block shape");
-        match self {
+        assert_eq!(
+            n % self.kind.length_multiple(),
+            0,
+            "row length for {self:?}"
+        );
+        match self.kind {
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: `supports` checked the CPU features and the length multiple; the
-            // assert above bounds every load.
-            DotKernel::Avx512Vnni => unsafe { x86::dot_rows_vnni512(x, rows) },
+            // SAFETY: `KernelKind::Avx512Vnni` comes only from an `Isa` of level
+            // `Avx512Vnni`, which run-time detection creates only on a CPU with AVX-512 F,
+            // BW and VNNI; the asserts above bound every load.
+            KernelKind::Avx512Vnni => unsafe { x86::dot_rows_vnni512(x, rows) },
             #[cfg(target_arch = "x86_64")]
-            // SAFETY: as above.
-            DotKernel::Avx2 => unsafe { x86::dot_rows_avx2(x, rows) },
-            _ => dot_rows_scalar(x, rows),
+            // SAFETY: `KernelKind::Avx2` comes only from an `Isa` of level `Avx2Fma` or
+            // above, which run-time detection creates only on a CPU with AVX2; the asserts
+            // above bound every load.
+            KernelKind::Avx2 => unsafe { x86::dot_rows_avx2(x, rows) },
+            KernelKind::Scalar => dot_rows_scalar(x, rows),
         }
     }
 }
@@ -133,6 +159,15 @@ mod tests {
     use crate::rng::SplitMix64;
 
     #[test]
+    fn a_kernel_is_chosen_only_for_lengths_it_handles() {
+        for isa in Isa::all_available() {
+            assert_eq!(DotKernel::for_isa(isa, &[64, 24]).kind, KernelKind::Scalar);
+            let kernel = DotKernel::for_isa(isa, &[64, 128]);
+            assert_eq!(kernel.kind.length_multiple() > 1, isa != Isa::baseline());
+        }
+    }
+
+    #[test]
     fn every_supported_kernel_matches_scalar() {
         let mut rng = SplitMix64::new(5);
         for n in [64usize, 256, 3200] {
@@ -145,11 +180,10 @@ mod tests {
             let mut x_max = x.clone();
             x_max.iter_mut().for_each(|v| *v = 255);
             for input in [&x, &x_max] {
-                let want = DotKernel::Scalar.dot_rows(input, &rows);
-                for k in [DotKernel::Avx512Vnni, DotKernel::Avx2] {
-                    if k.supports(&[n]) {
-                        assert_eq!(k.dot_rows(input, &rows), want, "{k:?} n = {n}");
-                    }
+                let want = DotKernel::SCALAR.dot_rows(input, &rows);
+                for isa in Isa::all_available() {
+                    let kernel = DotKernel::for_isa(isa, &[n]);
+                    assert_eq!(kernel.dot_rows(input, &rows), want, "{kernel:?} n = {n}");
                 }
             }
         }

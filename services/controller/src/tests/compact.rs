@@ -1,3 +1,5 @@
+use aeos_isa::Isa;
+
 use super::fixtures;
 use crate::{DotKernel, NeuralCostMap, SplitMix64};
 
@@ -52,18 +54,17 @@ fn compact_network_stays_close_to_f32() {
 fn every_kernel_gives_the_same_outputs() {
     let mut rng = SplitMix64::new(7);
     let network = NeuralCostMap::seeded(9);
-    let reference = network.compact().with_kernel(DotKernel::Scalar).unwrap();
-    for kernel in [DotKernel::Avx512Vnni, DotKernel::Avx2] {
-        let Some(compact) = network.compact().with_kernel(kernel) else {
-            eprintln!("{kernel:?} not available on this CPU");
-            continue;
-        };
+    let reference = network.compact().with_isa(Isa::baseline());
+    assert_eq!(reference.kernel(), DotKernel::SCALAR);
+    for isa in Isa::all_available() {
+        let compact = network.compact().with_isa(isa);
+        let kernel = compact.kernel();
         for _ in 0..10 {
             let input = fixtures::network_input(&mut rng);
             assert_eq!(
                 compact.infer_raw(&input),
                 reference.infer_raw(&input),
-                "{kernel:?}"
+                "{isa:?} {kernel:?}"
             );
         }
     }
