@@ -5,6 +5,7 @@
 //! one row and reads it for every sample angle before moving on, so the 63 KB row stays in
 //! cache (a whole-panorama table would be 7.5 MB, read back from memory).
 
+use aeos_isa::{Isa, Level};
 use aeos_types::Panorama;
 
 use crate::coverage::{is_stale, Unexplored};
@@ -34,24 +35,35 @@ pub struct RowInputs<'a> {
 #[derive(Debug, Clone)]
 pub struct RowPrefixSum {
     sums: Box<[[f64; CHANNELS]; WIDTH + 1]>,
+    /// The instruction set the sums are made with.
+    isa: Isa,
 }
 
 impl RowPrefixSum {
+    /// Sums made with the best instruction set of this CPU.
     pub fn new() -> Self {
+        Self::with_isa(Isa::detect())
+    }
+
+    /// Sums made with `isa`; every instruction set gives the same bits.
+    pub fn with_isa(isa: Isa) -> Self {
         Self {
             sums: Box::new([[0.0; CHANNELS]; WIDTH + 1]),
+            isa,
         }
     }
 
     /// Fills the sum from `row` and counts its pixels into `counts`.
     pub fn fill(&mut self, row: RowInputs<'_>, counts: &mut PixelCounts) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2, checked just above.
-            unsafe { self.fill_avx2(row, counts) };
-            return;
+        match self.isa.level() {
+            Level::Baseline => self.fill_row(row, counts),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: an `Isa` of level `Avx2Fma` or above exists only where run-time
+            // detection found AVX2 (and FMA) on this CPU.
+            Level::Avx2Fma | Level::Avx512 | Level::Avx512Vnni => unsafe {
+                self.fill_avx2(row, counts)
+            },
         }
-        self.fill_row(row, counts);
     }
 
     /// [`fill`](Self::fill) in AVX2's 4 lanes of `f64` instead of SSE2's 2: the same IEEE
@@ -148,8 +160,8 @@ mod tests {
     use super::*;
     use crate::grid::HEIGHT;
 
-    /// The dispatched fill (AVX2 where the processor has it) and the baseline build give
-    /// the same bits, on pixels of every class and with the unexplored information.
+    /// The fill on every instruction set of this CPU gives the baseline's bits, on pixels
+    /// of every class and with the unexplored information.
     #[test]
     fn every_lane_width_gives_the_same_bits() {
         let mut panorama: Box<Panorama> = bytemuck::zeroed_box();
@@ -176,7 +188,13 @@ mod tests {
         let directions = PixelDirections::new();
         let fov = SensorFov::mid360_tilted();
         let last_viewed_ns: Vec<u64> = (0..WIDTH as u64).map(|u| u * 1_000_000).collect();
-        let (mut dispatched, mut baseline) = (RowPrefixSum::new(), RowPrefixSum::new());
+        let bits = |sum: &RowPrefixSum| {
+            sum.sums
+                .iter()
+                .flat_map(|c| c.map(f64::to_bits))
+                .collect::<Vec<_>>()
+        };
+        let mut baseline = RowPrefixSum::with_isa(Isa::baseline());
         for v in [0, 1, HEIGHT / 2, HEIGHT - 1] {
             let normals = &panorama.normal_hi[v * WIDTH..(v + 1) * WIDTH];
             let row = RowInputs {
@@ -191,22 +209,19 @@ mod tests {
                     weight: 0.7,
                 }),
             };
-            let (mut counts, mut baseline_counts) =
-                (PixelCounts::default(), PixelCounts::default());
-            dispatched.fill(row, &mut counts);
-            baseline.fill_row(row, &mut baseline_counts);
-            assert_eq!(counts, baseline_counts);
+            let mut baseline_counts = PixelCounts::default();
+            baseline.fill(row, &mut baseline_counts);
             assert!(
-                counts.constraints > 0 && counts.unexplored > 0,
-                "{counts:?}"
+                baseline_counts.constraints > 0 && baseline_counts.unexplored > 0,
+                "{baseline_counts:?}"
             );
-            let bits = |sum: &RowPrefixSum| {
-                sum.sums
-                    .iter()
-                    .flat_map(|c| c.map(f64::to_bits))
-                    .collect::<Vec<_>>()
-            };
-            assert_eq!(bits(&dispatched), bits(&baseline), "row {v}");
+            for isa in Isa::all_available() {
+                let mut on_isa = RowPrefixSum::with_isa(isa);
+                let mut counts = PixelCounts::default();
+                on_isa.fill(row, &mut counts);
+                assert_eq!(counts, baseline_counts, "{isa:?} row {v}");
+                assert_eq!(bits(&on_isa), bits(&baseline), "{isa:?} row {v}");
+            }
         }
     }
 }

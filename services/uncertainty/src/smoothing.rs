@@ -11,6 +11,7 @@
 //! information by its square; edges blur by `k` pixels. Unknown normals, NaN and pixels
 //! without a range stay as they are and count for nothing in their neighbours' means.
 
+use aeos_isa::{Isa, Level};
 use aeos_types::Panorama;
 
 use crate::grid::{HEIGHT, WIDTH};
@@ -32,6 +33,8 @@ const _: () = assert!(ROWS_PER_PASS <= HEIGHT);
 #[derive(Debug, Clone)]
 pub struct SmoothedNormals {
     half_width: usize,
+    /// The instruction set the rows are made with.
+    isa: Isa,
     /// The sums along rows (cyclic in azimuth) of the last rows made, per component,
     /// row `w` in slot `w % slots`.
     along_rows: [Vec<f32>; 3],
@@ -49,13 +52,20 @@ pub struct SmoothedNormals {
 
 impl SmoothedNormals {
     /// `half_width` k: the window is `(2k + 1) x (2k + 1)` pixels (0: the normals as they
-    /// are).
+    /// are). Rows are made with the best instruction set of this CPU.
     pub fn new(half_width: usize) -> Self {
+        Self::with_isa(half_width, Isa::detect())
+    }
+
+    /// [`new`](Self::new), making rows with `isa`; every instruction set gives the same
+    /// bits.
+    pub fn with_isa(half_width: usize, isa: Isa) -> Self {
         // A pass starting at row w keeps rows down to w - 2k: those of the window in use.
         let slots = 2 * half_width + ROWS_PER_PASS;
         let rows = |n: usize| std::array::from_fn(|_| vec![0.0; n * WIDTH]);
         Self {
             half_width,
+            isa,
             along_rows: rows(slots),
             slot_rows: vec![None; slots],
             usable: rows(ROWS_PER_PASS),
@@ -77,13 +87,15 @@ impl SmoothedNormals {
         if self.half_width == 0 {
             return &panorama.normal_hi[v * WIDTH..(v + 1) * WIDTH];
         }
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has AVX2, checked just above.
-            unsafe { self.make_row_avx2(panorama, v) };
-            return &self.normals;
+        match self.isa.level() {
+            Level::Baseline => self.make_row(panorama, v),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: an `Isa` of level `Avx2Fma` or above exists only where run-time
+            // detection found AVX2 (and FMA) on this CPU.
+            Level::Avx2Fma | Level::Avx512 | Level::Avx512Vnni => unsafe {
+                self.make_row_avx2(panorama, v)
+            },
         }
-        self.make_row(panorama, v);
         &self.normals
     }
 
@@ -403,31 +415,28 @@ mod tests {
     fn rows_are_bit_for_bit_the_reference_in_any_order_and_lane_width() {
         let panorama = awkward_panorama();
         for k in [1, 2, 3, 16] {
-            let mut smoothed = SmoothedNormals::new(k);
             let expected: Vec<_> = (0..HEIGHT)
                 .map(|v| bits(&reference_row(&panorama, k, v)))
                 .collect();
             // Top to bottom from the first row, from a middle row (a field of view's
             // first seen row), and in a scattered order.
             let scattered: Vec<usize> = (0..HEIGHT).map(|i| (i * 67 + 11) % HEIGHT).collect();
-            for order in [
+            let orders = [
                 (0..HEIGHT).collect::<Vec<_>>(),
                 (HEIGHT / 3..HEIGHT).collect(),
                 scattered,
-            ] {
-                smoothed.start();
-                for &v in &order {
-                    assert_eq!(
-                        bits(smoothed.row(&panorama, v)),
-                        expected[v],
-                        "k {k}, row {v}"
-                    );
-                }
-                // Without the AVX2 dispatch: the baseline's SSE2 lanes.
-                smoothed.start();
-                for &v in &order {
-                    smoothed.make_row(&panorama, v);
-                    assert_eq!(bits(&smoothed.normals), expected[v], "k {k}, row {v}");
+            ];
+            for isa in Isa::all_available() {
+                let mut smoothed = SmoothedNormals::with_isa(k, isa);
+                for order in &orders {
+                    smoothed.start();
+                    for &v in order {
+                        assert_eq!(
+                            bits(smoothed.row(&panorama, v)),
+                            expected[v],
+                            "k {k}, {isa:?}, row {v}"
+                        );
+                    }
                 }
             }
         }
