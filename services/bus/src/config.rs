@@ -21,10 +21,21 @@ pub enum Transport {
     /// Each message copied through a Unix domain socket per topic (the publisher listens,
     /// subscribers connect), to measure what zero-copy saves. The iceoryx2 node itself, and
     /// with it `aeos/status`, dead-node cleanup and `aeos up`'s checks, stays as it is.
+    /// Only in builds with the `copy-transport` feature ([`Transport::is_built`]); it can
+    /// always be named, so that a build without it refuses it by name.
     Copy,
 }
 
 impl Transport {
+    /// Whether this build has the transport: [`Transport::Copy`] only with the
+    /// `copy-transport` feature.
+    pub const fn is_built(self) -> bool {
+        match self {
+            Transport::ZeroCopy => true,
+            Transport::Copy => cfg!(feature = "copy-transport"),
+        }
+    }
+
     /// The name used by `AEOS_TRANSPORT` and the command line.
     pub fn as_str(self) -> &'static str {
         match self {

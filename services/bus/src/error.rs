@@ -32,6 +32,12 @@ pub enum BusError {
     UnknownTopic { topic: String, known: String },
     #[error("waiting for events failed: {reason}")]
     Wait { reason: String },
+    #[error(
+        "the {transport} transport is not in this build: build with \
+         `cargo build --release --features copy-transport`"
+    )]
+    TransportNotBuilt { transport: &'static str },
+    #[cfg(feature = "copy-transport")]
     #[error("topic {topic}: cannot {op} the socket {}: {error}", path.display())]
     Socket {
         topic: String,
@@ -39,6 +45,7 @@ pub enum BusError {
         op: &'static str,
         error: std::io::Error,
     },
+    #[cfg(feature = "copy-transport")]
     #[error(
         "topic {topic}: a live publisher already listens on {} (the copy transport takes one publisher per topic)",
         path.display()

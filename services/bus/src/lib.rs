@@ -8,8 +8,11 @@
 //! zeroed message already in shared memory, the stage writes into it, [`Loan::send`]
 //! publishes it and wakes the subscribers.
 //!
-//! With [`Transport::Copy`] (`AEOS_TRANSPORT=copy`) the same types move every data topic's
-//! messages through Unix domain sockets instead (see [`uds`]), to measure the zero-copy gain.
+//! With the `copy-transport` feature, [`Transport::Copy`] (`AEOS_TRANSPORT=copy`) moves
+//! every data topic's messages through Unix domain sockets instead, with the same types
+//! (see [`uds`]), to measure the zero-copy gain. Without it (the build that ships) the
+//! ports have the shared-memory path alone, and a bus asked for the copy transport refuses
+//! to open ([`BusError::TransportNotBuilt`]).
 
 mod clock;
 mod config;

@@ -1,7 +1,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use aeos_types::{Message, ServiceStatus};
+use aeos_types::Message;
 use iceoryx2::node::NodeView;
 use iceoryx2::prelude::*;
 
@@ -28,6 +28,11 @@ pub struct Bus {
 impl Bus {
     /// Joins the domain as node `name`, first removing what dead processes of the domain left.
     pub fn open(config: BusConfig, name: &str) -> Result<Bus, BusError> {
+        if !config.transport.is_built() {
+            return Err(BusError::TransportNotBuilt {
+                transport: config.transport.as_str(),
+            });
+        }
         let iceoryx2 = iceoryx2_config(&config)?;
         let removed = remove_dead_nodes(&iceoryx2);
         if removed > 0 {
@@ -60,6 +65,7 @@ impl Bus {
     }
 
     pub fn publisher<T: Message>(&self) -> Result<Publisher<T>, BusError> {
+        #[cfg(feature = "copy-transport")]
         if self.copies::<T>() {
             return Publisher::create_copy(&self.config);
         }
@@ -71,6 +77,7 @@ impl Bus {
     }
 
     pub fn subscriber<T: Message>(&self) -> Result<Subscriber<T>, BusError> {
+        #[cfg(feature = "copy-transport")]
         if self.copies::<T>() {
             return Ok(Subscriber::create_copy(&self.config.domain));
         }
@@ -80,14 +87,21 @@ impl Bus {
     pub fn waiter(&self) -> Result<Waiter, BusError> {
         match self.config.transport {
             Transport::ZeroCopy => Waiter::create(),
+            #[cfg(feature = "copy-transport")]
             Transport::Copy => Ok(Waiter::create_copy()),
+            // `Bus::open` refused it.
+            #[cfg(not(feature = "copy-transport"))]
+            Transport::Copy => Err(BusError::TransportNotBuilt {
+                transport: Transport::Copy.as_str(),
+            }),
         }
     }
 
     /// Whether `T` goes through the copy transport: every topic but the services' status,
     /// which is the node's own reporting and stays on iceoryx2.
+    #[cfg(feature = "copy-transport")]
     fn copies<T: Message>(&self) -> bool {
-        self.config.transport == Transport::Copy && T::TOPIC != ServiceStatus::TOPIC
+        self.config.transport == Transport::Copy && T::TOPIC != aeos_types::ServiceStatus::TOPIC
     }
 
     /// True once SIGINT or SIGTERM has arrived.
@@ -177,6 +191,7 @@ impl Bus {
                 }
             }
             // The copy transport's socket directory, once its publishers are gone.
+            #[cfg(feature = "copy-transport")]
             let _ = std::fs::remove_dir(crate::uds::socket_dir(&config.domain));
         }
         Ok(Self::shared_memory_files(config))

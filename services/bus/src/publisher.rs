@@ -9,6 +9,7 @@ use iceoryx2::sample_mut::SampleMut;
 
 use crate::error::reason;
 use crate::node::{EventFactory, PubSubFactory};
+#[cfg(feature = "copy-transport")]
 use crate::uds::{frame, UdsPublisher};
 use crate::{BusConfig, BusError, Delivery};
 
@@ -27,9 +28,11 @@ pub struct Publisher<T: Message> {
 }
 
 // One per port, made once and never moved on the hot path: boxing would only add a hop.
+// Without the `copy-transport` feature it has one variant: no tag, no branch on a loan.
 #[allow(clippy::large_enum_variant)]
 enum Port<T: Message> {
     ZeroCopy(ShmPort<T>),
+    #[cfg(feature = "copy-transport")]
     Copy {
         sockets: UdsPublisher,
         /// The one message a loan hands out.
@@ -55,6 +58,7 @@ enum LoanInner<'a, T: Message> {
         sample: SampleMut<ipc::Service, T, ()>,
         port: &'a ShmPort<T>,
     },
+    #[cfg(feature = "copy-transport")]
     Copy {
         message: &'a mut T,
         sockets: &'a UdsPublisher,
@@ -98,6 +102,7 @@ impl<T: Message> Publisher<T> {
     }
 
     /// A publisher of the copy transport: listens on the topic's socket in the domain.
+    #[cfg(feature = "copy-transport")]
     pub(crate) fn create_copy(config: &BusConfig) -> Result<Self, BusError> {
         let sockets = UdsPublisher::bind(
             &config.domain,
@@ -131,6 +136,7 @@ impl<T: Message> Publisher<T> {
                 };
                 LoanInner::ZeroCopy { sample, port }
             }
+            #[cfg(feature = "copy-transport")]
             Port::Copy { sockets, message } => {
                 bytemuck::bytes_of_mut(&mut **message).fill(0);
                 LoanInner::Copy {
@@ -178,6 +184,7 @@ impl<T: Message> Publisher<T> {
                 };
                 port.send(sample, &mut self.stats)
             }
+            #[cfg(feature = "copy-transport")]
             Port::Copy { sockets, .. } => {
                 // A whole message goes out cut after its used bytes, as a loan's would.
                 let used = match bytemuck::try_from_bytes::<T>(bytes) {
@@ -195,6 +202,7 @@ impl<T: Message> Publisher<T> {
     pub fn wake_subscribers(&self) {
         match &self.port {
             Port::ZeroCopy(port) => port.notify(),
+            #[cfg(feature = "copy-transport")]
             Port::Copy { sockets, .. } => sockets.accept_pending(),
         }
     }
@@ -203,6 +211,7 @@ impl<T: Message> Publisher<T> {
     pub fn subscriber_count(&self) -> usize {
         match &self.port {
             Port::ZeroCopy(port) => port.service.dynamic_config().number_of_subscribers(),
+            #[cfg(feature = "copy-transport")]
             Port::Copy { sockets, .. } => sockets.subscriber_count(),
         }
     }
@@ -238,6 +247,7 @@ impl<T: Message> ShmPort<T> {
     }
 }
 
+#[cfg(feature = "copy-transport")]
 fn send_copy(sockets: &UdsPublisher, payload: &[u8], stats: &mut PublisherStats) -> usize {
     let sent = sockets.send(payload);
     stats.sent += 1;
@@ -250,6 +260,7 @@ impl<T: Message> Loan<'_, T> {
     pub fn send(self) -> Result<usize, BusError> {
         match self.inner {
             LoanInner::ZeroCopy { sample, port } => port.send(sample, self.stats),
+            #[cfg(feature = "copy-transport")]
             LoanInner::Copy { message, sockets } => {
                 let used = message.used_len();
                 Ok(send_copy(
@@ -267,6 +278,7 @@ impl<T: Message> Deref for Loan<'_, T> {
     fn deref(&self) -> &T {
         match &self.inner {
             LoanInner::ZeroCopy { sample, .. } => sample.payload(),
+            #[cfg(feature = "copy-transport")]
             LoanInner::Copy { message, .. } => message,
         }
     }
@@ -276,6 +288,7 @@ impl<T: Message> DerefMut for Loan<'_, T> {
     fn deref_mut(&mut self) -> &mut T {
         match &mut self.inner {
             LoanInner::ZeroCopy { sample, .. } => sample.payload_mut(),
+            #[cfg(feature = "copy-transport")]
             LoanInner::Copy { message, .. } => message,
         }
     }

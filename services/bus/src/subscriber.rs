@@ -6,6 +6,7 @@ use iceoryx2::prelude::*;
 
 use crate::error::reason;
 use crate::node::{EventFactory, PubSubFactory};
+#[cfg(feature = "copy-transport")]
 use crate::uds::UdsSubscriber;
 use crate::BusError;
 
@@ -28,6 +29,7 @@ pub struct Subscriber<T: Message> {
 }
 
 // One per port, made once and never moved on the hot path: boxing would only add a hop.
+// Without the `copy-transport` feature it has one variant: no tag, no branch on a receive.
 #[allow(clippy::large_enum_variant)]
 enum Port<T: Message> {
     ZeroCopy {
@@ -35,12 +37,14 @@ enum Port<T: Message> {
         listener: Listener<ipc::Service>,
         service: PubSubFactory<T>,
     },
+    #[cfg(feature = "copy-transport")]
     Copy(UdsSubscriber<T>),
 }
 
 /// What a waiter waits on for a subscriber.
 pub(crate) enum WaitSource<'a> {
     Listener(&'a Listener<ipc::Service>),
+    #[cfg(feature = "copy-transport")]
     Link(&'a std::sync::Arc<std::sync::Mutex<crate::uds::Link>>),
 }
 
@@ -66,6 +70,7 @@ impl<T: Message> Subscriber<T> {
     }
 
     /// A subscriber of the copy transport; it connects to the topic's socket lazily.
+    #[cfg(feature = "copy-transport")]
     pub(crate) fn create_copy(domain: &str) -> Self {
         Self::with_port(Port::Copy(UdsSubscriber::create(domain)))
     }
@@ -99,6 +104,7 @@ impl<T: Message> Subscriber<T> {
     pub fn receive_one(&self, mut on_message: impl FnMut(&T)) -> Result<bool, BusError> {
         let port = match &self.port {
             Port::ZeroCopy { port, .. } => port,
+            #[cfg(feature = "copy-transport")]
             Port::Copy(sockets) => {
                 return sockets.receive_one(|message| {
                     self.account(message.trace().seq);
@@ -121,10 +127,14 @@ impl<T: Message> Subscriber<T> {
     /// Consumes pending wake-up events so that the next wait sleeps until new data (with the
     /// copy transport the data itself is the wake-up: nothing to consume).
     pub fn clear_wakeups(&self) {
-        if let Port::ZeroCopy { listener, .. } = &self.port {
-            if let Err(e) = listener.try_wait(|_| {}) {
-                tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
+        match &self.port {
+            Port::ZeroCopy { listener, .. } => {
+                if let Err(e) = listener.try_wait(|_| {}) {
+                    tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
+                }
             }
+            #[cfg(feature = "copy-transport")]
+            Port::Copy(_) => {}
         }
     }
 
@@ -162,6 +172,7 @@ impl<T: Message> Subscriber<T> {
     pub fn publisher_count(&self) -> usize {
         match &self.port {
             Port::ZeroCopy { service, .. } => service.dynamic_config().number_of_publishers(),
+            #[cfg(feature = "copy-transport")]
             Port::Copy(sockets) => sockets.publisher_count(),
         }
     }
@@ -169,6 +180,7 @@ impl<T: Message> Subscriber<T> {
     pub(crate) fn wait_source(&self) -> WaitSource<'_> {
         match &self.port {
             Port::ZeroCopy { listener, .. } => WaitSource::Listener(listener),
+            #[cfg(feature = "copy-transport")]
             Port::Copy(sockets) => WaitSource::Link(sockets.link()),
         }
     }

@@ -6,6 +6,7 @@ use iceoryx2::waitset::WaitSetRunResult;
 
 use crate::error::reason;
 use crate::subscriber::WaitSource;
+#[cfg(feature = "copy-transport")]
 use crate::uds::{PollWaiter, Source};
 use crate::{BusError, Subscriber};
 
@@ -28,6 +29,7 @@ pub struct Waiter {
 enum Inner {
     /// iceoryx2's WaitSet on the subscribers' listeners.
     ZeroCopy(WaitSet<ipc::Service>),
+    #[cfg(feature = "copy-transport")]
     /// The copy transport: poll on the subscribers' sockets (and on the listeners of topics
     /// that stay on shared memory).
     Copy(PollWaiter),
@@ -42,16 +44,17 @@ enum AttachmentInner<'a> {
     ZeroCopy {
         _guard: WaitSetGuard<'a, 'a, ipc::Service>,
     },
-    Copy {
-        _guard: CopyAttachment<'a>,
-    },
+    #[cfg(feature = "copy-transport")]
+    Copy { _guard: CopyAttachment<'a> },
 }
 
+#[cfg(feature = "copy-transport")]
 struct CopyAttachment<'a> {
     waiter: &'a PollWaiter,
     id: u64,
 }
 
+#[cfg(feature = "copy-transport")]
 impl Drop for CopyAttachment<'_> {
     fn drop(&mut self) {
         self.waiter.detach(self.id);
@@ -68,6 +71,7 @@ impl Waiter {
         })
     }
 
+    #[cfg(feature = "copy-transport")]
     pub(crate) fn create_copy() -> Self {
         Self {
             inner: Inner::Copy(PollWaiter::create()),
@@ -87,6 +91,7 @@ impl Waiter {
                     })?;
                 AttachmentInner::ZeroCopy { _guard: guard }
             }
+            #[cfg(feature = "copy-transport")]
             (Inner::ZeroCopy(_), WaitSource::Link(_)) => {
                 return Err(BusError::Wait {
                     reason: format!(
@@ -95,6 +100,7 @@ impl Waiter {
                     ),
                 })
             }
+            #[cfg(feature = "copy-transport")]
             (Inner::Copy(waiter), WaitSource::Listener(listener)) => {
                 // SAFETY: the descriptor belongs to the listener, which outlives the
                 // attachment ('a); it is only polled, never closed here.
@@ -106,6 +112,7 @@ impl Waiter {
                     },
                 }
             }
+            #[cfg(feature = "copy-transport")]
             (Inner::Copy(waiter), WaitSource::Link(link)) => AttachmentInner::Copy {
                 _guard: CopyAttachment {
                     waiter,
@@ -118,27 +125,31 @@ impl Waiter {
 
     /// Blocks until events, `timeout`, or a stop signal.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
-        let waitset = match &self.inner {
-            Inner::ZeroCopy(waitset) => waitset,
-            Inner::Copy(waiter) => return waiter.wait(timeout),
-        };
-        let mut woke = false;
-        let result = if waitset.is_empty() {
-            std::thread::sleep(timeout);
-            Ok(WaitSetRunResult::AllEventsHandled)
-        } else {
-            waitset.wait_and_process_once_with_timeout(
-                |_| {
-                    woke = true;
-                    CallbackProgression::Continue
-                },
-                timeout,
-            )
-        };
-        match result.map_err(|e| BusError::Wait { reason: reason(e) })? {
-            WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Ok(Wake::Stop),
-            _ if woke => Ok(Wake::Events),
-            _ => Ok(Wake::Timeout),
+        match &self.inner {
+            Inner::ZeroCopy(waitset) => wait_on(waitset, timeout),
+            #[cfg(feature = "copy-transport")]
+            Inner::Copy(waiter) => waiter.wait(timeout),
         }
+    }
+}
+
+fn wait_on(waitset: &WaitSet<ipc::Service>, timeout: Duration) -> Result<Wake, BusError> {
+    let mut woke = false;
+    let result = if waitset.is_empty() {
+        std::thread::sleep(timeout);
+        Ok(WaitSetRunResult::AllEventsHandled)
+    } else {
+        waitset.wait_and_process_once_with_timeout(
+            |_| {
+                woke = true;
+                CallbackProgression::Continue
+            },
+            timeout,
+        )
+    };
+    match result.map_err(|e| BusError::Wait { reason: reason(e) })? {
+        WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt => Ok(Wake::Stop),
+        _ if woke => Ok(Wake::Events),
+        _ => Ok(Wake::Timeout),
     }
 }

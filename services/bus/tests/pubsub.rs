@@ -161,3 +161,22 @@ fn a_bad_domain_is_refused_with_its_name() {
     let err = Bus::open(bad, "bad").err().expect("refused");
     assert!(err.to_string().contains("no/slashes"), "{err}");
 }
+
+/// The build that ships has no copy transport, and says how to get it rather than falling
+/// back to zero-copy (a measurement would then compare zero-copy with itself).
+#[cfg(not(feature = "copy-transport"))]
+#[test]
+fn a_build_without_the_copy_transport_refuses_it_by_name() {
+    let config = BusConfig {
+        transport: aeos_bus::Transport::Copy,
+        ..config("nocopy", Delivery::Realtime)
+    };
+    assert!(!config.transport.is_built());
+    match Bus::open(config, "nocopy_test") {
+        Err(e @ aeos_bus::BusError::TransportNotBuilt { .. }) => {
+            assert!(e.to_string().contains("--features copy-transport"), "{e}")
+        }
+        Err(e) => panic!("another error: {e}"),
+        Ok(_) => panic!("a bus without the copy transport opened with it"),
+    }
+}

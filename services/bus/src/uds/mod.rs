@@ -5,17 +5,31 @@
 //! message as one length-prefixed frame of its used bytes to every connected subscriber; a
 //! subscriber connects lazily, reads frames into its own preallocated message, and a waiter
 //! polls the subscribers' sockets.
+//!
+//! Only [`frame`], the wire format that `aeos bench transport` shares, is always built; the
+//! transport itself only with the `copy-transport` feature.
 
 pub mod frame;
-mod link;
-mod path;
-mod publisher;
-mod subscriber;
 mod sys;
+
+#[cfg(feature = "copy-transport")]
+mod link;
+#[cfg(feature = "copy-transport")]
+mod path;
+#[cfg(feature = "copy-transport")]
+mod publisher;
+#[cfg(feature = "copy-transport")]
+mod subscriber;
+#[cfg(feature = "copy-transport")]
 mod waiter;
 
+#[cfg(feature = "copy-transport")]
 pub(crate) use link::Link;
+#[cfg(feature = "copy-transport")]
 pub(crate) use path::{socket_dir, socket_path};
+#[cfg(feature = "copy-transport")]
 pub(crate) use publisher::UdsPublisher;
+#[cfg(feature = "copy-transport")]
 pub(crate) use subscriber::UdsSubscriber;
+#[cfg(feature = "copy-transport")]
 pub(crate) use waiter::{PollWaiter, Source};

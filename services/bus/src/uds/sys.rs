@@ -43,6 +43,7 @@ pub(crate) fn send_from(fd: RawFd, parts: [&[u8]; 2], skip: usize) -> io::Result
 
 /// Bytes written to a Unix stream socket that its peer has not read yet (as the kernel
 /// accounts them against the send buffer).
+#[cfg(feature = "copy-transport")]
 pub(crate) fn queued_bytes(fd: RawFd) -> io::Result<usize> {
     let mut queued: libc::c_int = 0;
     // SAFETY: TIOCOUTQ (SIOCOUTQ) writes one int.
@@ -55,6 +56,7 @@ pub(crate) fn queued_bytes(fd: RawFd) -> io::Result<usize> {
 
 /// Asks for a send buffer of `bytes` (the kernel caps it at `net.core.wmem_max` and doubles
 /// it for its bookkeeping); returns the size granted.
+#[cfg(feature = "copy-transport")]
 pub(crate) fn set_send_buffer(fd: RawFd, bytes: usize) -> io::Result<usize> {
     let want = bytes.min(i32::MAX as usize) as libc::c_int;
     let size = std::mem::size_of::<libc::c_int>() as libc::socklen_t;
