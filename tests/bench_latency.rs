@@ -99,6 +99,7 @@ fn a_stress_run_reports_its_load_and_loses_no_scan() {
     assert!(stdout.contains("under stress (cores [0]"), "{stdout}");
 }
 
+#[cfg(feature = "copy-transport")]
 #[test]
 fn both_transports_run_the_same_flight_side_by_side() {
     let dir = temp_dir();
@@ -146,4 +147,30 @@ fn both_transports_run_the_same_flight_side_by_side() {
     assert!(!std::path::Path::new(&sockets).exists(), "{sockets} left");
     let left = aeos_bus::Bus::close_domain(&domain.config).expect("close");
     assert!(left.is_empty(), "shared memory left: {left:?}");
+}
+
+#[cfg(not(feature = "copy-transport"))]
+#[test]
+fn the_copy_transport_without_its_feature_says_how_to_build_it() {
+    let dir = temp_dir();
+    let domain = Domain::new("latnocopy", Delivery::Realtime);
+    let flight = file_in(&dir, "never-read.mcap");
+    for transport in ["copy", "both"] {
+        let (code, stdout, stderr) = run_aeos(
+            &domain,
+            &[
+                "bench",
+                "latency",
+                path_str(&flight),
+                "--transport",
+                transport,
+            ],
+            Duration::from_secs(30),
+        );
+        assert_ne!(code, 0, "{stdout}\n{stderr}");
+        assert!(
+            stderr.contains("--features copy-transport"),
+            "{transport}: {stdout}\n{stderr}"
+        );
+    }
 }

@@ -1,7 +1,8 @@
 //! `aeos bench latency FLIGHT.mcap`: the onboard stages under the supervisor, the flight
 //! replayed into them on its recorded schedule, and every stage's latency from the motor
 //! commands' traces. `--transport copy` moves every message through Unix sockets instead of
-//! iceoryx2 shared memory; `--transport both` runs the flight both ways and compares.
+//! iceoryx2 shared memory; `--transport both` runs the flight both ways and compares. Both
+//! need a build with the `copy-transport` feature.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -39,7 +40,8 @@ pub struct LatencyArgs {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// How the processes exchange messages: iceoryx2 zero-copy, copies through Unix
-    /// sockets, or both one after the other (zero-copy first) with a side-by-side table.
+    /// sockets, or both one after the other (zero-copy first) with a side-by-side table
+    /// (copy and both need a build with `--features copy-transport`).
     #[arg(long, value_enum, default_value_t = TransportChoice::ZeroCopy)]
     pub transport: TransportChoice,
 }
@@ -124,6 +126,12 @@ pub fn run_with_stress(
     args: LatencyArgs,
     stress: Option<StressArgs>,
 ) -> anyhow::Result<std::process::ExitCode> {
+    if args.transport.runs().iter().any(|t| !t.is_built()) {
+        anyhow::bail!(
+            "--transport copy and --transport both need the copy transport, which this build \
+             of aeos leaves out: build it with `cargo build --release --features copy-transport`"
+        );
+    }
     let speed_ok = args.speed > 0.0 && args.speed.is_finite();
     if !args.max && !speed_ok {
         anyhow::bail!("--speed must be a positive factor, got {}", args.speed);
