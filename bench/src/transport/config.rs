@@ -4,6 +4,7 @@ use std::fmt;
 use std::time::Duration;
 
 use aeos_types::SCAN_MAX_POINTS;
+use clap::builder::PossibleValue;
 
 use super::BenchError;
 
@@ -103,12 +104,6 @@ impl Transport {
         }
     }
 
-    pub(super) fn from_arg(arg: &str) -> Option<Self> {
-        [Transport::ZeroCopy, Transport::Socket]
-            .into_iter()
-            .find(|t| t.arg() == arg)
-    }
-
     /// The name in reports.
     pub fn label(self) -> &'static str {
         match self {
@@ -159,6 +154,28 @@ impl HopBenchConfig {
             )));
         }
         Ok(())
+    }
+}
+
+/// The names of [`WakeMode::arg`], for the peer's arguments.
+impl clap::ValueEnum for WakeMode {
+    fn value_variants<'a>() -> &'a [Self] {
+        &WakeMode::ALL
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.arg()))
+    }
+}
+
+/// The names of [`Transport::arg`], for the peer's arguments.
+impl clap::ValueEnum for Transport {
+    fn value_variants<'a>() -> &'a [Self] {
+        &[Transport::ZeroCopy, Transport::Socket]
+    }
+
+    fn to_possible_value(&self) -> Option<PossibleValue> {
+        Some(PossibleValue::new(self.arg()))
     }
 }
 

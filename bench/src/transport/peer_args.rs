@@ -5,26 +5,50 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use aeos_types::SCAN_MAX_POINTS;
+use clap::builder::RangedU64ValueParser;
+use clap::Parser;
 
 use super::{BenchError, HopBenchConfig, Transport, WakeMode};
 use super::{EXIT_TIMEOUT, HANDSHAKE_TIMEOUT};
 
-/// The arguments of one peer run.
-#[derive(Debug, Clone, PartialEq)]
+/// `<zero-copy | socket> --messages N --points N --run-for-ms N --out FILE [options]`.
+#[derive(Debug, Clone, PartialEq, Parser)]
+#[command(
+    name = "transport-peer",
+    no_binary_name = true,
+    disable_help_flag = true
+)]
 pub(super) struct PeerArgs {
+    #[arg(value_enum)]
     pub(super) transport: Transport,
+    #[arg(long, value_enum, default_value_t = WakeMode::Event)]
     pub(super) wake: WakeMode,
+    #[arg(long)]
     pub(super) messages: u64,
+    #[arg(long, default_value_t = 0)]
     pub(super) warmup: u64,
+    #[arg(
+        long,
+        value_parser = RangedU64ValueParser::<usize>::new().range(1..=SCAN_MAX_POINTS as u64)
+    )]
     pub(super) points: usize,
     /// The peer gives up after this long in all.
+    #[arg(long = "run-for-ms", value_name = "MS", value_parser = parse_millis)]
     pub(super) run_for: Duration,
+    #[arg(long)]
     pub(super) out: PathBuf,
     /// Zero-copy: the bus domain and iceoryx2 config file.
+    #[arg(long, required_if_eq("transport", "zero-copy"))]
     pub(super) domain: Option<String>,
+    #[arg(long = "iceoryx2-config")]
     pub(super) iceoryx2_config: Option<PathBuf>,
     /// Copy: the socket to connect to.
+    #[arg(long, required_if_eq("transport", "socket"))]
     pub(super) socket: Option<PathBuf>,
+}
+
+fn parse_millis(arg: &str) -> Result<Duration, std::num::ParseIntError> {
+    arg.parse().map(Duration::from_millis)
 }
 
 impl PeerArgs {
@@ -82,78 +106,19 @@ impl PeerArgs {
         args
     }
 
+    /// Exactly what [`PeerArgs::to_args`] writes; an error naming what is wrong otherwise.
     pub(super) fn parse(args: &[String]) -> Result<Self, BenchError> {
-        let bad = |reason: String| BenchError::PeerArgs {
-            args: args.to_vec(),
-            reason,
-        };
-        let (first, rest) = args
-            .split_first()
-            .ok_or_else(|| bad("expected the transport (zero-copy | socket) first".into()))?;
-        let transport = Transport::from_arg(first).ok_or_else(|| {
-            bad(format!(
-                "unknown transport {first:?} (expected zero-copy | socket)"
-            ))
-        })?;
-        if rest.len() % 2 != 0 {
-            return Err(bad("options must come as --name value pairs".into()));
-        }
-        let mut wake = WakeMode::Event;
-        let mut messages = None;
-        let mut warmup = None;
-        let mut points = None;
-        let mut run_for = None;
-        let mut out = None;
-        let mut domain = None;
-        let mut iceoryx2_config = None;
-        let mut socket = None;
-        for pair in rest.chunks(2) {
-            let (name, value) = (pair[0].as_str(), pair[1].as_str());
-            let number = || {
-                value
-                    .parse::<u64>()
-                    .map_err(|e| bad(format!("{name} {value:?}: {e}")))
-            };
-            match name {
-                "--wake" => {
-                    wake = WakeMode::ALL
-                        .into_iter()
-                        .find(|w| w.arg() == value)
-                        .ok_or_else(|| bad(format!("--wake {value:?}: expected event | poll")))?
-                }
-                "--messages" => messages = Some(number()?),
-                "--warmup" => warmup = Some(number()?),
-                "--points" => points = Some(number()? as usize),
-                "--run-for-ms" => run_for = Some(Duration::from_millis(number()?)),
-                "--out" => out = Some(PathBuf::from(value)),
-                "--domain" => domain = Some(value.to_string()),
-                "--iceoryx2-config" => iceoryx2_config = Some(PathBuf::from(value)),
-                "--socket" => socket = Some(PathBuf::from(value)),
-                other => return Err(bad(format!("unknown option {other:?}"))),
+        Self::try_parse_from(args).map_err(|e| {
+            let message = e.to_string();
+            let message = message.trim_end();
+            BenchError::PeerArgs {
+                args: args.to_vec(),
+                reason: message
+                    .strip_prefix("error: ")
+                    .unwrap_or(message)
+                    .to_string(),
             }
-        }
-        let parsed = Self {
-            transport,
-            wake,
-            messages: messages.ok_or_else(|| bad("--messages is missing".into()))?,
-            warmup: warmup.unwrap_or(0),
-            points: points.ok_or_else(|| bad("--points is missing".into()))?,
-            run_for: run_for.ok_or_else(|| bad("--run-for-ms is missing".into()))?,
-            out: out.ok_or_else(|| bad("--out is missing".into()))?,
-            domain,
-            iceoryx2_config,
-            socket,
-        };
-        if parsed.points == 0 || parsed.points > SCAN_MAX_POINTS {
-            return Err(bad(format!("--points must be 1..={SCAN_MAX_POINTS}")));
-        }
-        match transport {
-            Transport::ZeroCopy if parsed.domain.is_none() => {
-                Err(bad("--domain is missing".into()))
-            }
-            Transport::Socket if parsed.socket.is_none() => Err(bad("--socket is missing".into())),
-            _ => Ok(parsed),
-        }
+        })
     }
 }
 
@@ -192,5 +157,26 @@ mod tests {
             .to_vec();
         let err = PeerArgs::parse(&args).expect_err("refused");
         assert!(err.to_string().contains("--run-for-ms"), "{err}");
+        let valid = PeerArgs::new(
+            Transport::ZeroCopy,
+            WakeMode::Event,
+            &HopBenchConfig::default(),
+            "/tmp/z.lat".into(),
+        );
+        let err = PeerArgs::parse(&valid.to_args()).expect_err("refused");
+        assert!(err.to_string().contains("--domain"), "{err}");
+        let socket = PeerArgs {
+            transport: Transport::Socket,
+            ..valid.clone()
+        };
+        let err = PeerArgs::parse(&socket.to_args()).expect_err("refused");
+        assert!(err.to_string().contains("--socket"), "{err}");
+        let too_many_points = PeerArgs {
+            points: SCAN_MAX_POINTS + 1,
+            domain: Some("bench1_0".into()),
+            ..valid
+        };
+        let err = PeerArgs::parse(&too_many_points.to_args()).expect_err("refused");
+        assert!(err.to_string().contains("--points"), "{err}");
     }
 }
