@@ -198,20 +198,29 @@ fn out_of_order_time_is_reported_and_skipped_and_the_recording_keeps_everything(
     status.wait_for_input("record", 2 * imu_in_good - 1, T);
 
     // A killed recorder leaves a file that a streaming reader reads to its last chunk; the
-    // recorder closes a chunk every 0.2 s, so after 1 s everything received is in one.
-    std::thread::sleep(Duration::from_secs(1));
+    // recorder closes a chunk every 0.2 s: wait until everything received is in one.
+    let readable = || {
+        let Ok(log) = FlightLog::open(&recorded) else {
+            return (0, None);
+        };
+        // The second replay went back in sensor time: its messages are there, flagged.
+        let mut messages = 0u64;
+        let mut end = None;
+        for record in log.raw_records(None) {
+            match record {
+                Ok(_) | Err(LogError::OutOfOrder { .. }) => messages += 1,
+                Err(e) => end = Some(e),
+            }
+        }
+        (messages, end)
+    };
+    wait_until("every received message in a closed chunk", T, || {
+        readable().0 >= 2 * imu_in_good - 1
+    });
     recorder.signal(libc::SIGKILL);
     recorder.wait(T);
-    let log = FlightLog::open(&recorded).expect("open the killed recording");
-    // The second replay went back in sensor time: its messages are there, flagged.
-    let mut messages = 0u64;
-    let mut end = None;
-    for record in log.raw_records(None) {
-        match record {
-            Ok(_) | Err(LogError::OutOfOrder { .. }) => messages += 1,
-            Err(e) => end = Some(e),
-        }
-    }
+    FlightLog::open(&recorded).expect("open the killed recording");
+    let (messages, end) = readable();
     assert_eq!(
         messages,
         2 * imu_in_good - 1,

@@ -51,6 +51,7 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     .expect("write config");
 
     let domain = Domain::new("b", Delivery::Realtime);
+    let mut status = StatusWatch::new(&domain);
     let mut up = domain.spawn(&["up", "--config", path_str(&config)]);
     let lines = up.stdout.clone();
     let snapshot = || lines.lock().expect("lines").clone();
@@ -60,7 +61,8 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     });
     let mut replay = domain.spawn(&["replay", path_str(&generated), "--wait-subscribers", "1"]);
 
-    std::thread::sleep(Duration::from_millis(2500));
+    // Scans flow through ingest into the recorder before ingest is killed.
+    status.wait_for_input("record", 15, Duration::from_secs(30));
     let (ingest_pid, _) = alive(&snapshot(), "ingest").expect("ingest alive");
     let (record_pid, _) = alive(&snapshot(), "record").expect("record alive");
     unsafe {
@@ -82,7 +84,9 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
         "{}",
         replay.stderr_text()
     );
-    std::thread::sleep(Duration::from_millis(500));
+    // What the replay sent has gone through the restarted ingest into the recorder.
+    status.wait_until_settled("ingest", Duration::from_secs(30));
+    status.wait_until_settled("record", Duration::from_secs(30));
     up.signal(libc::SIGINT);
     let status = up.wait(Duration::from_secs(30));
     let stdout = up.stdout_text();

@@ -224,6 +224,29 @@ impl StatusWatch {
         }
     }
 
+    /// Waits until two successive statuses of `service` report the same `messages_in` (its
+    /// input has stopped arriving); returns that count. Panics with what it saw after
+    /// `timeout`.
+    pub fn wait_until_settled(&mut self, service: &str, timeout: Duration) -> u64 {
+        let deadline = Instant::now() + timeout;
+        let mut last: Option<(u64, u64)> = None; // (status time, messages_in)
+        loop {
+            if let Some(s) = self.poll().get(service) {
+                let (time, seen) = (s.trace.origin_time_ns, s.messages_in);
+                match last {
+                    Some((t, n)) if time > t && seen == n => return seen,
+                    Some((t, _)) if time <= t => {}
+                    _ => last = Some((time, seen)),
+                }
+            }
+            assert!(
+                Instant::now() < deadline,
+                "{service}'s input did not settle within {timeout:?} (last status: {last:?})"
+            );
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     pub fn bus(&self) -> &Bus {
         &self.bus
     }

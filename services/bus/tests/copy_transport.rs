@@ -9,7 +9,7 @@ use aeos_bus::{
     Bus, BusConfig, BusError, Delivery, Publisher, Subscriber, Transport, Waiter, Wake,
 };
 use aeos_types::{LidarScan, Message, ScanPoint, ServiceStatus, Stage, SCAN_MAX_POINTS};
-use common::DomainGuard;
+use common::{wait_until, DomainGuard};
 
 fn config(test: &str, delivery: Delivery) -> BusConfig {
     BusConfig {
@@ -179,19 +179,15 @@ fn lossless_loses_nothing_to_a_slow_subscriber() {
                     seqs.push(seq);
                 })
                 .expect("drain");
-            // A slow consumer: the publisher has to wait for it.
+            // A slow consumer, paced on purpose (not a wait for anything): the publisher
+            // has to wait for it.
             std::thread::sleep(Duration::from_millis(2));
         }
         (seqs, bad, subscriber.stats())
     });
-    let start = Instant::now();
-    while publisher.subscriber_count() < 1 {
-        assert!(
-            start.elapsed() < Duration::from_secs(5),
-            "no subscriber came"
-        );
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    wait_until("a subscriber", Duration::from_secs(5), || {
+        publisher.subscriber_count() >= 1
+    });
     for seq in 0..N {
         assert_eq!(send_scan(&mut publisher, seq, SCAN_MAX_POINTS), 1);
     }
@@ -363,17 +359,18 @@ fn peer_process_publisher() {
     config.domain = domain;
     let bus = Bus::open(config, "peer_pub").expect("bus");
     let mut publisher = bus.publisher::<LidarScan>().expect("publisher");
-    let start = Instant::now();
-    while publisher.subscriber_count() < 1 {
-        assert!(start.elapsed() < Duration::from_secs(10), "no subscriber");
-        std::thread::sleep(Duration::from_millis(1));
-    }
+    wait_until("a subscriber", Duration::from_secs(10), || {
+        publisher.subscriber_count() >= 1
+    });
     for seq in 0..PEER_MESSAGES {
         send_scan(&mut publisher, seq, peer_len(seq));
     }
     assert_eq!(publisher.stats().dropped, 0);
-    // Stay until the subscriber has read everything (the socket keeps what is queued).
-    std::thread::sleep(Duration::from_millis(200));
+    // Stay until the subscriber has read everything and hung up (the test below does so
+    // when it has every message, or has given up).
+    wait_until("the subscriber to hang up", Duration::from_secs(60), || {
+        publisher.subscriber_count() == 0
+    });
 }
 
 const PEER_MESSAGES: u64 = 80;
@@ -388,7 +385,7 @@ fn a_publisher_in_another_process_delivers_every_message_unchanged() {
     let bus = Bus::open(domain.0.clone(), "procs_sub").expect("bus");
     let subscriber = bus.subscriber::<LidarScan>().expect("subscriber");
     let waiter = bus.waiter().expect("waiter");
-    let _attached = waiter.attach(&subscriber).expect("attach");
+    let attached = waiter.attach(&subscriber).expect("attach");
     let exe = std::env::current_exe().expect("test binary");
     let mut child = std::process::Command::new(exe)
         .args(["--exact", "peer_process_publisher", "--test-threads", "1"])
@@ -410,6 +407,9 @@ fn a_publisher_in_another_process_delivers_every_message_unchanged() {
             })
             .expect("drain");
     }
+    // Hanging up tells the peer it may go.
+    drop(attached);
+    drop(subscriber);
     let status = child.wait().expect("peer");
     assert!(status.success(), "peer failed: {status}");
     assert_eq!(seqs, (0..PEER_MESSAGES).collect::<Vec<_>>());
