@@ -32,21 +32,14 @@ pub enum ScanBenchError {
     Scene { scene: &'static str, reason: String },
 }
 
-/// p50, p99 and max of a sample of times (nearest rank).
-pub fn percentiles(mut ms: Vec<f64>) -> Millis {
-    if ms.is_empty() {
-        return Millis {
-            p50: f64::NAN,
-            p99: f64::NAN,
-            max: f64::NAN,
-        };
-    }
-    ms.sort_by(f64::total_cmp);
-    let at = |q: f64| ms[((ms.len() as f64 - 1.0) * q).round() as usize];
+/// p50, p99 and max of a sample of times (an HdrHistogram of 3 significant figures); NaN
+/// when empty.
+pub fn percentiles(ms: Vec<f64>) -> Millis {
+    let s = aeos_testkit::Percentiles::from_ms(ms).ms();
     Millis {
-        p50: at(0.5),
-        p99: at(0.99),
-        max: at(1.0),
+        p50: s.p50,
+        p99: s.p99,
+        max: s.max,
     }
 }
 

@@ -8,6 +8,7 @@ use aeos_controller::{
     Controller, ControllerConfig, ControllerInputs, LearnedCost, MpcConfig, MpcProblem, MpcSolver,
     NetworkInput, NeuralCostMap, SplitMix64, UncertaintyCost, UncertaintyScale,
 };
+use aeos_testkit::Percentiles;
 use aeos_types::{MotorCommand, Odometry, Panorama, UncertaintyProfile};
 use bytemuck::Zeroable;
 use std::f64::consts::TAU;
@@ -17,18 +18,11 @@ use std::time::Instant;
 const NETWORK_RUNS: usize = 2_000;
 const STEPS: usize = 20_000;
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
-
-fn report(name: &str, mut us: Vec<f64>) {
-    us.sort_by(|a, b| a.total_cmp(b));
+fn report(name: &str, us: Vec<f64>) {
+    let s = Percentiles::from_us(us).us();
     println!(
         "{name:<34} p50 {:>8.2} us  p99 {:>8.2} us  max {:>8.2} us  ({} runs)",
-        percentile(&us, 0.5),
-        percentile(&us, 0.99),
-        us[us.len() - 1],
-        us.len()
+        s.p50, s.p99, s.max, s.count
     );
 }
 

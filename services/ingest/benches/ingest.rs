@@ -12,6 +12,7 @@
 use std::time::Instant;
 
 use aeos_ingest::{Ingest, IngestConfig};
+use aeos_testkit::Percentiles;
 use aeos_types::{Encoder, LidarPacket, LidarScan, RawEncoder, RawLidarPoint, Trace};
 use bytemuck::Zeroable;
 
@@ -94,15 +95,11 @@ fn encoder_at(time_ns: u64) -> RawEncoder {
     }
 }
 
-fn percentiles(name: &str, samples: &mut [f64]) {
-    samples.sort_by(f64::total_cmp);
-    let at = |p: f64| samples[((samples.len() - 1) as f64 * p).round() as usize];
+fn percentiles(name: &str, samples: &[f64]) {
+    let s = Percentiles::from_ms(samples.iter().copied()).ms();
     println!(
         "{name:<26} min {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        samples[0],
-        at(0.5),
-        at(0.99),
-        samples[samples.len() - 1]
+        s.min, s.p50, s.p99, s.max
     );
 }
 
@@ -161,7 +158,7 @@ fn main() {
         kept as f64 / SCANS as f64,
         dropped as f64 / SCANS as f64
     );
-    percentiles("push_packet (per scan)", &mut push_ms);
-    percentiles("take_scan", &mut take_ms);
-    percentiles("whole scan", &mut scan_ms);
+    percentiles("push_packet (per scan)", &push_ms);
+    percentiles("take_scan", &take_ms);
+    percentiles("whole scan", &scan_ms);
 }

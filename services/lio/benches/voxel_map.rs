@@ -4,6 +4,7 @@
 //! Run: `cargo bench -p aeos-lio --bench voxel_map`
 
 use aeos_lio::voxel_map::{VoxelMap, VoxelMapConfig};
+use aeos_testkit::Percentiles;
 use glam::DVec3;
 use std::time::Instant;
 
@@ -41,11 +42,6 @@ fn tunnel_scan(rng: &mut Rng, pos_x: f64, out: &mut Vec<DVec3>) {
     }
 }
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    let i = ((sorted.len() - 1) as f64 * p).round() as usize;
-    sorted[i]
-}
-
 fn main() {
     let config = VoxelMapConfig::default();
     let mut map = VoxelMap::new(config);
@@ -79,8 +75,9 @@ fn main() {
         insert_ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
 
-    insert_ms.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    knn_ms.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    let knn_runs = knn_ms.len();
+    let insert = Percentiles::from_ms(insert_ms).ms();
+    let knn = Percentiles::from_ms(knn_ms).ms();
     println!(
         "voxel_map: {SCANS} scans x {POINTS_PER_SCAN} points, voxel {} m, final {} voxels / {} points",
         config.voxel_size,
@@ -89,15 +86,13 @@ fn main() {
     );
     println!(
         "insert {POINTS_PER_SCAN} pts/scan: p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        percentile(&insert_ms, 0.5),
-        percentile(&insert_ms, 0.99),
-        insert_ms[insert_ms.len() - 1]
+        insert.p50, insert.p99, insert.max
     );
     println!(
         "knn k=5 r=1.0 m, {POINTS_PER_SCAN} queries/scan: p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms  (mean {:.2} found/query, checksum {checksum:.3})",
-        percentile(&knn_ms, 0.5),
-        percentile(&knn_ms, 0.99),
-        knn_ms[knn_ms.len() - 1],
-        found_total as f64 / (knn_ms.len() * POINTS_PER_SCAN) as f64
+        knn.p50,
+        knn.p99,
+        knn.max,
+        found_total as f64 / (knn_runs * POINTS_PER_SCAN) as f64
     );
 }

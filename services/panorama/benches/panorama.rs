@@ -18,6 +18,7 @@ use aeos_panorama::{
     estimate_normals, project, write_depth, BodyFromWorld, Grid, Nearest, PanoramaBuilder,
     PanoramaConfig, PixelPoints, SphericalPoints,
 };
+use aeos_testkit::Percentiles;
 use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint};
 use glam::{DQuat, DVec3};
 
@@ -94,15 +95,11 @@ fn tunnel_scan(rng: &mut Rng, index: usize, scan: &mut RegisteredScan) {
     scan.len = len as u32;
 }
 
-fn percentiles(name: &str, samples: &mut [f64]) {
-    samples.sort_by(f64::total_cmp);
-    let at = |p: f64| samples[((samples.len() - 1) as f64 * p).round() as usize];
+fn percentiles(name: &str, samples: &[f64]) {
+    let s = Percentiles::from_ms(samples.iter().copied()).ms();
     println!(
         "{name:<26} min {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        samples[0],
-        at(0.5),
-        at(0.99),
-        samples[samples.len() - 1]
+        s.min, s.p50, s.p99, s.max
     );
 }
 
@@ -193,9 +190,9 @@ fn main() {
          ({points_used} points used, {filled_hi} hi pixels filled, {normals_filled} normals)",
         build_ms.len()
     );
-    percentiles("spherical (both grids)", &mut transform_ms);
-    percentiles("projection hi (360x180)", &mut hi_ms);
-    percentiles("projection lo (80x40)", &mut lo_ms);
-    percentiles("normals hi", &mut normals_ms);
-    percentiles("whole build", &mut build_ms);
+    percentiles("spherical (both grids)", &transform_ms);
+    percentiles("projection hi (360x180)", &hi_ms);
+    percentiles("projection lo (80x40)", &lo_ms);
+    percentiles("normals hi", &normals_ms);
+    percentiles("whole build", &build_ms);
 }

@@ -10,6 +10,7 @@ mod common;
 
 use std::time::Instant;
 
+use aeos_testkit::Percentiles;
 use aeos_types::UncertaintyProfile;
 use aeos_uncertainty::{SensorFov, UncertaintyConfig, UncertaintySampler};
 use bytemuck::Zeroable;
@@ -18,17 +19,11 @@ const WARMUP: usize = 50;
 const ITERATIONS: usize = 2_000;
 const REFERENCE_ITERATIONS: usize = 20;
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
-}
-
-fn report(label: &str, mut ms: Vec<f64>) {
-    ms.sort_by(f64::total_cmp);
+fn report(label: &str, ms: Vec<f64>) {
+    let s = Percentiles::from_ms(ms).ms();
     println!(
         "{label}: p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        percentile(&ms, 0.5),
-        percentile(&ms, 0.99),
-        ms[ms.len() - 1]
+        s.p50, s.p99, s.max
     );
 }
 
