@@ -87,6 +87,8 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     // What the replay sent has gone through the restarted ingest into the recorder.
     status.wait_until_settled("ingest", Duration::from_secs(30));
     status.wait_until_settled("record", Duration::from_secs(30));
+    // The test's own node leaves the domain first: `aeos up` checks that it is empty.
+    drop(status);
     up.signal(libc::SIGINT);
     let status = up.wait(Duration::from_secs(30));
     let stdout = up.stdout_text();
