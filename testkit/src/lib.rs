@@ -2,7 +2,10 @@
 //!
 //! - [`Percentiles`]: durations or values recorded into an HdrHistogram (3 significant
 //!   figures), read back as p50/p90/p99/max.
+//! - [`TestRng`]: one deterministic random generator (SplitMix64).
 
 mod percentiles;
+mod rng;
 
 pub use percentiles::{Percentiles, Summary};
+pub use rng::TestRng;

@@ -12,7 +12,7 @@
 use std::time::Instant;
 
 use aeos_ingest::{Ingest, IngestConfig};
-use aeos_testkit::Percentiles;
+use aeos_testkit::{Percentiles, TestRng};
 use aeos_types::{Encoder, LidarPacket, LidarScan, RawEncoder, RawLidarPoint, Trace};
 use bytemuck::Zeroable;
 
@@ -25,29 +25,19 @@ const ENCODER_PERIOD_NS: u64 = 2_500_000;
 const TICKS_PER_REV: u32 = 4096;
 const ROTOR_RATE_RAD_S: f64 = 8.0;
 
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// One return: mostly a wall 1 to 30 m away in a random direction, sometimes one that
 /// ingest drops.
-fn raw_return(rng: &mut Rng, offset_ns: u32) -> RawLidarPoint {
-    let kind = rng.next_f64();
-    let z = 2.0 * rng.next_f64() - 1.0;
-    let phi = std::f64::consts::TAU * rng.next_f64();
+fn raw_return(rng: &mut TestRng, offset_ns: u32) -> RawLidarPoint {
+    let kind = rng.uniform();
+    let z = 2.0 * rng.uniform() - 1.0;
+    let phi = std::f64::consts::TAU * rng.uniform();
     let s = (1.0 - z * z).sqrt();
     let range = if kind < 0.01 {
         0.05 // blind zone
     } else if kind < 0.02 {
         150.0 // beyond the maximum range
     } else {
-        1.0 + 29.0 * rng.next_f64()
+        1.0 + 29.0 * rng.uniform()
     };
     let [x, y, z] = [s * phi.cos(), s * phi.sin(), z].map(|c| (c * range) as f32);
     let (x, y, z) = if kind > 0.97 {
@@ -61,14 +51,14 @@ fn raw_return(rng: &mut Rng, offset_ns: u32) -> RawLidarPoint {
         x,
         y,
         z,
-        intensity: (100.0 * rng.next_f64()) as f32,
+        intensity: (100.0 * rng.uniform()) as f32,
         offset_ns,
         tag: 0,
     }
 }
 
 /// The packets of scan `index`, in `packets`.
-fn scan_packets(rng: &mut Rng, index: usize, packets: &mut [Box<LidarPacket>]) {
+fn scan_packets(rng: &mut TestRng, index: usize, packets: &mut [Box<LidarPacket>]) {
     let scan_start_ns = index as u64 * SCAN_PERIOD_NS;
     for (p, packet) in packets.iter_mut().enumerate() {
         let first_point = p * POINTS_PER_PACKET;
@@ -106,7 +96,7 @@ fn percentiles(name: &str, samples: &[f64]) {
 fn main() {
     let config = IngestConfig::default();
     let mut ingest = Ingest::new(config).expect("default config is valid");
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let mut packets: Vec<Box<LidarPacket>> = (0..POINTS_PER_SCAN / POINTS_PER_PACKET)
         .map(|_| bytemuck::zeroed_box::<LidarPacket>())
         .collect();

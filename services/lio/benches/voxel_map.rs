@@ -4,7 +4,7 @@
 //! Run: `cargo bench -p aeos-lio --bench voxel_map`
 
 use aeos_lio::voxel_map::{VoxelMap, VoxelMapConfig};
-use aeos_testkit::Percentiles;
+use aeos_testkit::{Percentiles, TestRng};
 use glam::DVec3;
 use std::time::Instant;
 
@@ -14,28 +14,13 @@ const PATH_LENGTH: f64 = 100.0;
 const TUNNEL_RADIUS: f64 = 3.0;
 const SENSOR_RANGE: f64 = 20.0;
 
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let u1 = self.next_f64().max(1e-300);
-        let u2 = self.next_f64();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
-
 /// One scan of a tunnel wall (radius 3 m about the x axis, a gently curving centreline)
 /// seen from x = `pos_x`, with 2 cm range noise.
-fn tunnel_scan(rng: &mut Rng, pos_x: f64, out: &mut Vec<DVec3>) {
+fn tunnel_scan(rng: &mut TestRng, pos_x: f64, out: &mut Vec<DVec3>) {
     out.clear();
     for _ in 0..POINTS_PER_SCAN {
-        let x = pos_x + (rng.next_f64() * 2.0 - 1.0) * SENSOR_RANGE;
-        let theta = rng.next_f64() * std::f64::consts::TAU;
+        let x = pos_x + (rng.uniform() * 2.0 - 1.0) * SENSOR_RANGE;
+        let theta = rng.uniform() * std::f64::consts::TAU;
         let r = TUNNEL_RADIUS + 0.02 * rng.normal() + 0.1 * (0.7 * x).sin();
         let cy = 0.5 * (0.05 * x).sin();
         out.push(DVec3::new(x, cy + r * theta.cos(), r * theta.sin()));
@@ -45,7 +30,7 @@ fn tunnel_scan(rng: &mut Rng, pos_x: f64, out: &mut Vec<DVec3>) {
 fn main() {
     let config = VoxelMapConfig::default();
     let mut map = VoxelMap::new(config);
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let mut scan = Vec::with_capacity(POINTS_PER_SCAN);
     let mut queries = Vec::with_capacity(POINTS_PER_SCAN);
     let mut out = Vec::with_capacity(5);

@@ -18,7 +18,7 @@ use aeos_panorama::{
     estimate_normals, project, write_depth, BodyFromWorld, Grid, Nearest, PanoramaBuilder,
     PanoramaConfig, PixelPoints, SphericalPoints,
 };
-use aeos_testkit::Percentiles;
+use aeos_testkit::{Percentiles, TestRng};
 use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint};
 use glam::{DQuat, DVec3};
 
@@ -29,21 +29,6 @@ const TUNNEL_RADIUS: f64 = 3.0;
 const SENSOR_RANGE: f64 = 30.0;
 const SPEED: f64 = 2.0;
 const SCAN_PERIOD_NS: u64 = 100_000_000;
-
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn normal(&mut self) -> f64 {
-        let u1 = self.next_f64().max(1e-300);
-        let u2 = self.next_f64();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-    }
-}
 
 /// Centre of the tunnel's cross-section at `x` (a gentle S-curve).
 fn centreline(x: f64) -> DVec3 {
@@ -61,13 +46,13 @@ fn body_pose(scan: usize) -> (DVec3, DQuat) {
 
 /// One scan: rays in random directions from the body hitting the tunnel wall (a cylinder
 /// about the local centreline, the hit found by marching), with 2 cm range noise.
-fn tunnel_scan(rng: &mut Rng, index: usize, scan: &mut RegisteredScan) {
+fn tunnel_scan(rng: &mut TestRng, index: usize, scan: &mut RegisteredScan) {
     let (origin, _) = body_pose(index);
     scan.time_ns = index as u64 * SCAN_PERIOD_NS;
     let mut len = 0;
     while len < POINTS_PER_SCAN {
-        let z = 2.0 * rng.next_f64() - 1.0;
-        let phi = std::f64::consts::TAU * rng.next_f64();
+        let z = 2.0 * rng.uniform() - 1.0;
+        let phi = std::f64::consts::TAU * rng.uniform();
         let s = (1.0 - z * z).sqrt();
         let direction = DVec3::new(s * phi.cos(), s * phi.sin(), z);
         let mut t = 0.0;
@@ -112,7 +97,7 @@ fn main() {
         ..PanoramaConfig::default()
     };
     let mut builder = PanoramaBuilder::new(config.clone()).expect("default config is valid");
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let mut scan = bytemuck::zeroed_box::<RegisteredScan>();
     let mut panorama = bytemuck::zeroed_box::<Panorama>();
 

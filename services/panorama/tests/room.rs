@@ -5,6 +5,7 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use aeos_panorama::{Grid, PanoramaBuilder, PanoramaConfig, FAST_ATAN2_MAX_ERROR};
+use aeos_testkit::TestRng;
 use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint, SCAN_MAX_POINTS};
 use glam::{DQuat, DVec3};
 
@@ -50,28 +51,12 @@ fn direction_in_body(azimuth: f64, elevation: f64) -> DVec3 {
     )
 }
 
-struct Rng(u64);
-impl Rng {
-    fn uniform(&mut self) -> f64 {
-        self.0 ^= self.0 << 13;
-        self.0 ^= self.0 >> 7;
-        self.0 ^= self.0 << 17;
-        (self.0 >> 11) as f64 / (1u64 << 53) as f64
-    }
-    fn unit_vector(&mut self) -> DVec3 {
-        let z = 2.0 * self.uniform() - 1.0;
-        let phi = TAU * self.uniform();
-        let s = (1.0 - z * z).sqrt();
-        DVec3::new(s * phi.cos(), s * phi.sin(), z)
-    }
-}
-
 /// Wall points hit by rays in uniformly random directions from `position`, as f32.
 fn room_scan_points(position: DVec3, seed: u64) -> Vec<[f32; 3]> {
-    let mut rng = Rng(seed);
+    let mut rng = TestRng::new(seed);
     (0..RAYS)
         .map(|_| {
-            let d = rng.unit_vector();
+            let d = DVec3::from_array(rng.unit_vector());
             let (t, _) = hit_wall(position, d);
             (position + d * t).as_vec3().to_array()
         })
