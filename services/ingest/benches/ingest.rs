@@ -12,6 +12,7 @@
 use std::time::Instant;
 
 use aeos_ingest::{Ingest, IngestConfig};
+use aeos_testkit::{Percentiles, TestRng};
 use aeos_types::{Encoder, LidarPacket, LidarScan, RawEncoder, RawLidarPoint, Trace};
 use bytemuck::Zeroable;
 
@@ -24,29 +25,19 @@ const ENCODER_PERIOD_NS: u64 = 2_500_000;
 const TICKS_PER_REV: u32 = 4096;
 const ROTOR_RATE_RAD_S: f64 = 8.0;
 
-struct Rng(u64);
-impl Rng {
-    fn next_f64(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        (self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11) as f64 / (1u64 << 53) as f64
-    }
-}
-
 /// One return: mostly a wall 1 to 30 m away in a random direction, sometimes one that
 /// ingest drops.
-fn raw_return(rng: &mut Rng, offset_ns: u32) -> RawLidarPoint {
-    let kind = rng.next_f64();
-    let z = 2.0 * rng.next_f64() - 1.0;
-    let phi = std::f64::consts::TAU * rng.next_f64();
+fn raw_return(rng: &mut TestRng, offset_ns: u32) -> RawLidarPoint {
+    let kind = rng.uniform();
+    let z = 2.0 * rng.uniform() - 1.0;
+    let phi = std::f64::consts::TAU * rng.uniform();
     let s = (1.0 - z * z).sqrt();
     let range = if kind < 0.01 {
         0.05 // blind zone
     } else if kind < 0.02 {
         150.0 // beyond the maximum range
     } else {
-        1.0 + 29.0 * rng.next_f64()
+        1.0 + 29.0 * rng.uniform()
     };
     let [x, y, z] = [s * phi.cos(), s * phi.sin(), z].map(|c| (c * range) as f32);
     let (x, y, z) = if kind > 0.97 {
@@ -60,14 +51,14 @@ fn raw_return(rng: &mut Rng, offset_ns: u32) -> RawLidarPoint {
         x,
         y,
         z,
-        intensity: (100.0 * rng.next_f64()) as f32,
+        intensity: (100.0 * rng.uniform()) as f32,
         offset_ns,
         tag: 0,
     }
 }
 
 /// The packets of scan `index`, in `packets`.
-fn scan_packets(rng: &mut Rng, index: usize, packets: &mut [Box<LidarPacket>]) {
+fn scan_packets(rng: &mut TestRng, index: usize, packets: &mut [Box<LidarPacket>]) {
     let scan_start_ns = index as u64 * SCAN_PERIOD_NS;
     for (p, packet) in packets.iter_mut().enumerate() {
         let first_point = p * POINTS_PER_PACKET;
@@ -94,22 +85,18 @@ fn encoder_at(time_ns: u64) -> RawEncoder {
     }
 }
 
-fn percentiles(name: &str, samples: &mut [f64]) {
-    samples.sort_by(f64::total_cmp);
-    let at = |p: f64| samples[((samples.len() - 1) as f64 * p).round() as usize];
+fn percentiles(name: &str, samples: &[f64]) {
+    let s = Percentiles::from_ms(samples.iter().copied()).ms();
     println!(
         "{name:<26} min {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
-        samples[0],
-        at(0.5),
-        at(0.99),
-        samples[samples.len() - 1]
+        s.min, s.p50, s.p99, s.max
     );
 }
 
 fn main() {
     let config = IngestConfig::default();
     let mut ingest = Ingest::new(config).expect("default config is valid");
-    let mut rng = Rng(0x1234_5678_9abc_def1);
+    let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let mut packets: Vec<Box<LidarPacket>> = (0..POINTS_PER_SCAN / POINTS_PER_PACKET)
         .map(|_| bytemuck::zeroed_box::<LidarPacket>())
         .collect();
@@ -161,7 +148,7 @@ fn main() {
         kept as f64 / SCANS as f64,
         dropped as f64 / SCANS as f64
     );
-    percentiles("push_packet (per scan)", &mut push_ms);
-    percentiles("take_scan", &mut take_ms);
-    percentiles("whole scan", &mut scan_ms);
+    percentiles("push_packet (per scan)", &push_ms);
+    percentiles("take_scan", &take_ms);
+    percentiles("whole scan", &scan_ms);
 }
