@@ -1,16 +1,14 @@
 //! The active-scanning stages in lockstep: registered scans and odometry in, panorama,
-//! uncertainty profile and motor command out.
+//! uncertainty profile and motor command out. The same `StageCore`s the processes run.
 
-use aeos_controller::{Controller, ControllerConfig, ControllerError, StepReport};
-use aeos_panorama::{BuildStats, PanoramaBuilder, PanoramaConfig, PanoramaError};
+use aeos_controller::{ControllerConfig, ControllerStage, ControllerStageError, StepReport};
+use aeos_panorama::{BuildStats, PanoramaConfig, PanoramaError, PanoramaStage};
 use aeos_types::{
-    Clock, MotorCommand, Odometry, Panorama, RegisteredScan, Stage, UncertaintyProfile,
+    Accepts, Clock, MotorCommand, Odometry, Panorama, RegisteredScan, StageCore, UncertaintyProfile,
 };
 use aeos_uncertainty::{
-    SampleStats, SensorFov, UncertaintyConfig, UncertaintyError, UncertaintySampler,
+    SampleStats, SensorFov, UncertaintyConfig, UncertaintyError, UncertaintyStage,
 };
-
-use crate::stages::{build_panorama, control, sample_uncertainty};
 
 #[derive(Debug, thiserror::Error)]
 pub enum ActiveError {
@@ -19,7 +17,13 @@ pub enum ActiveError {
     #[error("uncertainty: {0}")]
     Uncertainty(#[from] UncertaintyError),
     #[error("controller: {0}")]
-    Controller(#[from] ControllerError),
+    Controller(#[from] ControllerStageError),
+}
+
+impl From<aeos_controller::ControllerError> for ActiveError {
+    fn from(e: aeos_controller::ControllerError) -> Self {
+        ActiveError::Controller(e.into())
+    }
 }
 
 /// Settings of the three stages.
@@ -38,74 +42,59 @@ pub struct ActiveOutput<'a> {
     pub command: &'a MotorCommand,
     pub panorama_stats: BuildStats,
     pub uncertainty_stats: SampleStats,
-    pub controller: StepReport,
+    pub controller: Option<&'a StepReport>,
 }
 
 pub struct ActiveChain {
-    builder: PanoramaBuilder,
-    sampler: UncertaintySampler,
-    controller: Controller,
+    panorama_stage: PanoramaStage,
+    uncertainty_stage: UncertaintyStage,
+    controller_stage: ControllerStage,
     panorama: Box<Panorama>,
     profile: Box<UncertaintyProfile>,
     command: MotorCommand,
-    seq: u64,
 }
 
 impl ActiveChain {
     pub fn new(config: ActiveChainConfig) -> Result<Self, ActiveError> {
         Ok(Self {
-            builder: PanoramaBuilder::new(config.panorama)?,
-            sampler: UncertaintySampler::new(config.fov, config.uncertainty)?,
-            controller: Controller::from_config(config.controller)?,
+            panorama_stage: PanoramaStage::new(config.panorama)?,
+            uncertainty_stage: UncertaintyStage::new(config.fov, config.uncertainty)?,
+            controller_stage: ControllerStage::new(config.controller)?,
             panorama: bytemuck::zeroed_box(),
             profile: bytemuck::zeroed_box(),
             command: bytemuck::Zeroable::zeroed(),
-            seq: 0,
         })
     }
 
     pub fn push_registered(&mut self, scan: &RegisteredScan) {
-        self.builder.push_scan(scan);
+        self.panorama_stage.accept(scan);
     }
 
-    /// Runs panorama, uncertainty and controller for `odometry`, stamping each stage with
-    /// `clock` as it finishes (a lockstep run measures its stages this way).
+    /// Runs panorama, uncertainty and controller for `odometry`, each stamped with `clock`
+    /// as it finishes, and each stage given the side inputs its process would have.
     pub fn step(
         &mut self,
         odometry: &Odometry,
         rotor_angle: f64,
         clock: &dyn Clock,
     ) -> Result<ActiveOutput<'_>, ActiveError> {
-        let seq = self.seq;
-        let panorama_stats = build_panorama(&mut self.builder, odometry, seq, &mut self.panorama)?;
-        self.panorama.trace.stamp(Stage::Panorama, clock.now_ns());
-        let uncertainty_stats = sample_uncertainty(
-            &mut self.sampler,
-            &self.panorama,
-            rotor_angle,
-            None,
-            seq,
-            &mut self.profile,
-        )?;
-        self.profile.trace.stamp(Stage::Uncertainty, clock.now_ns());
-        let report = control(
-            &mut self.controller,
-            odometry,
-            Some(&self.profile),
-            Some(&self.panorama),
-            rotor_angle,
-            seq,
-            &mut self.command,
-        )?;
-        self.command.trace.stamp(Stage::Controller, clock.now_ns());
-        self.seq += 1;
+        self.panorama_stage
+            .step(odometry, &mut self.panorama, clock)?;
+        self.uncertainty_stage.set_rotor_angle(rotor_angle);
+        self.uncertainty_stage
+            .step(&self.panorama, &mut self.profile, clock)?;
+        self.controller_stage.accept(odometry);
+        self.controller_stage.accept(&*self.panorama);
+        self.controller_stage.set_rotor_angle(rotor_angle);
+        self.controller_stage
+            .step(&self.profile, &mut self.command, clock)?;
         Ok(ActiveOutput {
             panorama: &self.panorama,
             profile: &self.profile,
             command: &self.command,
-            panorama_stats,
-            uncertainty_stats,
-            controller: report,
+            panorama_stats: self.panorama_stage.last_stats(),
+            uncertainty_stats: self.uncertainty_stage.last_stats(),
+            controller: self.controller_stage.last_report(),
         })
     }
 }

@@ -5,7 +5,6 @@
 pub mod active_chain;
 pub mod closed_loop;
 pub mod odometry_chain;
-pub mod stages;
 
 pub use active_chain::{ActiveChain, ActiveChainConfig, ActiveError, ActiveOutput};
 pub use closed_loop::{

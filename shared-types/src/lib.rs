@@ -18,6 +18,7 @@ mod panorama;
 mod scan;
 mod sensor;
 mod sensor_model;
+mod stage_core;
 mod status;
 mod trace;
 
@@ -35,6 +36,7 @@ pub use sensor_model::{
     FieldOfView, Mounting, ScanPattern, SensorModel, SensorModelError, SensorSettings,
     SENSOR_PRESETS,
 };
+pub use stage_core::{Accepts, StageCore};
 pub use status::{ServiceName32, ServiceStatus};
 pub use trace::{Stage, Trace, STAGE_COUNT};
 

@@ -4,7 +4,13 @@ use std::process::ExitCode;
 use aeos_bus::{Bus, BusConfig};
 use clap::{Args, ValueEnum};
 
+use aeos_controller::ControllerStage;
+use aeos_panorama::PanoramaStage;
+use aeos_types::{Encoder, Odometry, Panorama, RegisteredScan};
+use aeos_uncertainty::{SensorFov, UncertaintyStage};
+
 use crate::onboard_config::OnboardConfig;
+use crate::services::runner::run as run_stage;
 
 #[derive(Debug, Args)]
 pub struct ServiceArgs {
@@ -43,12 +49,22 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             let sensor = config.sensor_model()?;
             crate::services::lio::run(&bus, config.lio.to_config(&sensor)?)?
         }
-        ServiceName::Panorama => crate::services::panorama::run(&bus, config.panorama)?,
+        ServiceName::Panorama => run_stage::<PanoramaStage, (RegisteredScan,)>(
+            &bus,
+            PanoramaStage::new(config.panorama)?,
+        )?,
         ServiceName::Uncertainty => {
-            let fov = aeos_uncertainty::SensorFov::of(&config.sensor_model()?);
-            crate::services::uncertainty::run(&bus, config.uncertainty, fov)?
+            let fov = SensorFov::of(&config.sensor_model()?);
+            run_stage::<UncertaintyStage, (Encoder,)>(
+                &bus,
+                UncertaintyStage::new(fov, config.uncertainty)?,
+            )?
         }
-        ServiceName::Controller => crate::services::controller::run(&bus, config.controller)?,
+        ServiceName::Controller => {
+            let stage = ControllerStage::new(config.controller)?;
+            tracing::info!(policy = %stage.controller().config().policy, "controller: configured");
+            run_stage::<ControllerStage, (Encoder, Odometry, Panorama)>(&bus, stage)?
+        }
         ServiceName::Sim => {
             let sensor = config.sensor_model()?;
             crate::services::sim::run(&bus, config.sim, sensor)?

@@ -1,12 +1,13 @@
-//! Process shells: each subscribes, calls its stage core into loaned shared memory, sends.
+//! Process shells. A stage with one input and one output is a line in `aeos service`'s
+//! table for the generic [`runner`]; ingest (three inputs, scans held back for encoder
+//! coverage), LIO (two outputs, the map grown after they are sent) and the simulator (a
+//! source on a schedule) keep shells of their own.
 
-pub mod controller;
 pub mod error_log;
 pub mod ingest;
 pub mod lio;
-pub mod panorama;
+pub mod runner;
 pub mod sim;
-pub mod uncertainty;
 
 use std::time::Duration;
 

@@ -24,6 +24,7 @@ mod mpc;
 mod objective;
 mod policy;
 mod rng;
+mod stage;
 pub mod weights;
 
 pub use compact::CompactCostMap;
@@ -42,6 +43,7 @@ pub use mpc::{MpcConfig, MpcProblem, MpcSolver, SolveReport, MAX_HORIZON};
 pub use objective::Objective;
 pub use policy::{Policy, UnknownPolicy};
 pub use rng::SplitMix64;
+pub use stage::{ControllerStage, ControllerStageError};
 pub use weights::{WeightsError, WeightsProblem};
 
 #[cfg(test)]

@@ -27,6 +27,7 @@ mod pose;
 mod projection;
 mod simd;
 mod spherical;
+mod stage;
 
 pub use angles::{fast_atan2, FAST_ATAN2_MAX_ERROR};
 pub use builder::{BuildStats, PanoramaBuilder};
@@ -38,3 +39,4 @@ pub use pixel_points::PixelPoints;
 pub use pose::{validated, BodyFromWorld};
 pub use projection::{project, write_depth, Grid, Nearest};
 pub use spherical::SphericalPoints;
+pub use stage::PanoramaStage;

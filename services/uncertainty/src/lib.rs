@@ -38,6 +38,7 @@ pub mod prior;
 pub mod reference;
 pub mod sampler;
 pub mod smoothing;
+mod stage;
 pub mod view_memory;
 
 pub use config::UncertaintyConfig;
@@ -47,4 +48,5 @@ pub use fov::SensorFov;
 pub use pixel::PixelCounts;
 pub use prior::PriorInformation;
 pub use sampler::{SampleStats, UncertaintySampler};
+pub use stage::UncertaintyStage;
 pub use view_memory::ViewMemory;

@@ -5,11 +5,11 @@
 use std::f64::consts::TAU;
 use std::path::Path;
 
-use aeos_panorama::{PanoramaBuilder, PanoramaConfig};
-use aeos_pipeline::stages::build_panorama;
+use aeos_panorama::{PanoramaConfig, PanoramaStage};
 use aeos_replay::{FlightLog, MessageBuf};
 use aeos_types::{
-    MessageKind, Odometry, Panorama, RegisteredScan, PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH,
+    Accepts, MessageKind, Odometry, Panorama, RegisteredScan, StageCore, PANORAMA_HI_HEIGHT,
+    PANORAMA_HI_WIDTH,
 };
 use plotters::prelude::*;
 
@@ -232,7 +232,7 @@ pub fn panorama(
     path: &Path,
 ) -> anyhow::Result<()> {
     let log = FlightLog::open(log_path)?;
-    let mut builder = PanoramaBuilder::new(PanoramaConfig::default())?;
+    let mut stage = PanoramaStage::new(PanoramaConfig::default())?;
     let mut buf = MessageBuf::new(MessageKind::Odometry);
     let mut last_odometry: Option<Odometry> = None;
     for record in log.raw_records(Some(&[MessageKind::RegisteredScan, MessageKind::Odometry])) {
@@ -241,7 +241,7 @@ pub fn panorama(
         match record.kind {
             MessageKind::RegisteredScan => {
                 if let Some(scan) = buf.view::<RegisteredScan>() {
-                    builder.push_scan(scan);
+                    stage.accept(scan);
                 }
             }
             MessageKind::Odometry => last_odometry = buf.view::<Odometry>().copied(),
@@ -255,7 +255,7 @@ pub fn panorama(
         );
     };
     let mut pano: Box<Panorama> = bytemuck::zeroed_box();
-    build_panorama(&mut builder, &odometry, 0, &mut pano)?;
+    stage.step(&odometry, &mut pano, &aeos_types::NoClock)?;
     let at_s = odometry.time_ns as f64 * 1e-9 - start_s(series);
 
     // Depth up to a round number above nearly all of it; farther is drawn as that.
