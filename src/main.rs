@@ -1,5 +1,8 @@
 //! `aeos`: the one binary of AEOS onboard.
 
+// The CLI prints its results (the libraries log through tracing), and fails with errors.
+#![warn(clippy::unwrap_used, clippy::expect_used)]
+
 mod affinity;
 mod commands;
 mod onboard_config;

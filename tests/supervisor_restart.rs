@@ -65,6 +65,7 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     status.wait_for_input("record", 15, Duration::from_secs(30));
     let (ingest_pid, _) = alive(&snapshot(), "ingest").expect("ingest alive");
     let (record_pid, _) = alive(&snapshot(), "record").expect("record alive");
+    // SAFETY: kill(2) with a pid and a signal number; no memory is involved.
     unsafe {
         libc::kill(ingest_pid as libc::pid_t, libc::SIGKILL);
     }

@@ -298,8 +298,11 @@ pub fn umeyama(
     // through the eigen-decomposition of `M^T M`, which loses half the digits of small
     // singular values; the general Golub-Kahan path is accurate like LAPACK's (numpy's).
     let svd = DMatrix::from_column_slice(3, 3, cov_xy.as_slice()).svd(true, true);
-    let u = Matrix3::from_column_slice(svd.u.expect("u").as_slice());
-    let v_t = Matrix3::from_column_slice(svd.v_t.expect("v_t").as_slice());
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        unreachable!("svd(true, true) computes both U and V^T");
+    };
+    let u = Matrix3::from_column_slice(u.as_slice());
+    let v_t = Matrix3::from_column_slice(v_t.as_slice());
     let d = [
         svd.singular_values[0],
         svd.singular_values[1],
@@ -433,6 +436,36 @@ impl Statistics {
             sse,
         }
     }
+}
+
+/// SE(3)-aligned APE as evo computes it; a straight flight, for which Umeyama is
+/// ill-conditioned, is aligned by its first pose instead (evo's `--align_origin`). Returns
+/// the result and which alignment was used ("se3", "origin", or "none" without poses).
+pub fn ape_se3_or_origin(
+    reference: &[TumSample],
+    estimate: &[TumSample],
+) -> (Option<ApeResult>, &'static str) {
+    if let Ok(r) = ape(reference, estimate, Alignment::Se3, 0.01, 0.0) {
+        return (Some(r), "se3");
+    }
+    let (Some(r0), Some(e0)) = (reference.first(), estimate.first()) else {
+        return (None, "none");
+    };
+    // world_from_estimate = reference0 * estimate0^-1
+    let rotation = r0.orientation * e0.orientation.inverse();
+    let translation = r0.position - rotation * e0.position;
+    let aligned: Vec<TumSample> = estimate
+        .iter()
+        .map(|s| TumSample {
+            time_s: s.time_s,
+            position: rotation * s.position + translation,
+            orientation: rotation * s.orientation,
+        })
+        .collect();
+    (
+        ape(reference, &aligned, Alignment::None, 0.01, 0.0).ok(),
+        "origin",
+    )
 }
 
 #[cfg(test)]
@@ -668,34 +701,4 @@ mod tests {
             Err(ApeError::Empty("reference"))
         );
     }
-}
-
-/// SE(3)-aligned APE as evo computes it; a straight flight, for which Umeyama is
-/// ill-conditioned, is aligned by its first pose instead (evo's `--align_origin`). Returns
-/// the result and which alignment was used ("se3", "origin", or "none" without poses).
-pub fn ape_se3_or_origin(
-    reference: &[TumSample],
-    estimate: &[TumSample],
-) -> (Option<ApeResult>, &'static str) {
-    if let Ok(r) = ape(reference, estimate, Alignment::Se3, 0.01, 0.0) {
-        return (Some(r), "se3");
-    }
-    let (Some(r0), Some(e0)) = (reference.first(), estimate.first()) else {
-        return (None, "none");
-    };
-    // world_from_estimate = reference0 * estimate0^-1
-    let rotation = r0.orientation * e0.orientation.inverse();
-    let translation = r0.position - rotation * e0.position;
-    let aligned: Vec<TumSample> = estimate
-        .iter()
-        .map(|s| TumSample {
-            time_s: s.time_s,
-            position: rotation * s.position + translation,
-            orientation: rotation * s.orientation,
-        })
-        .collect();
-    (
-        ape(reference, &aligned, Alignment::None, 0.01, 0.0).ok(),
-        "origin",
-    )
 }

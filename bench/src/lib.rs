@@ -6,6 +6,8 @@
 //! - [`transport`]: one publish -> receive hop of a full `LidarScan` between two processes,
 //!   zero-copy through `aeos-bus` (iceoryx2) against a copy through a Unix domain socket.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod ape;
 pub mod lio_flight;
 pub mod sim_scan;

@@ -27,6 +27,8 @@
 //! let isa = aeos_isa::Isa { level: aeos_isa::Level::Baseline };
 //! ```
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 /// An instruction-set level; each includes the ones before it.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
 pub enum Level {

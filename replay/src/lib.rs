@@ -6,6 +6,8 @@
 //! allocates and may stall for milliseconds, so it lives here, in the recorder's writer
 //! thread, never in a real-time stage.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 mod error;
 pub mod format;
 mod foxglove_view;

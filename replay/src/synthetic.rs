@@ -149,6 +149,10 @@ pub fn write_synthetic_log(
         };
         if Some(earliest) == candidates[1] {
             imu.fill(MessageKind::RawImu, &[]);
+            #[allow(
+                clippy::expect_used,
+                reason = "the buffer was just filled as this kind"
+            )]
             let m = imu.view_mut::<RawImu>().expect("RawImu buffer");
             m.trace.seq = next_imu;
             m.time_ns = flight.start_time_ns + imu_ns;
@@ -163,6 +167,10 @@ pub fn write_synthetic_log(
             counts.imu += 1;
         } else if Some(earliest) == candidates[2] {
             encoder.fill(MessageKind::RawEncoder, &[]);
+            #[allow(
+                clippy::expect_used,
+                reason = "the buffer was just filled as this kind"
+            )]
             let m = encoder.view_mut::<RawEncoder>().expect("RawEncoder buffer");
             m.trace.seq = next_encoder;
             m.time_ns = flight.start_time_ns + encoder_ns;
@@ -175,6 +183,10 @@ pub fn write_synthetic_log(
             counts.encoder += 1;
         } else {
             packet.fill(MessageKind::LidarPacket, &[]);
+            #[allow(
+                clippy::expect_used,
+                reason = "the buffer was just filled as this kind"
+            )]
             let m = packet
                 .view_mut::<LidarPacket>()
                 .expect("LidarPacket buffer");

@@ -7,6 +7,8 @@
 //!
 //! Units are SI, angles radians, times nanoseconds as `u64`.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod clock;
 mod control;
 mod frames;

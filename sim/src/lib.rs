@@ -6,6 +6,8 @@
 //! own instant; the IMU and encoder are synthesised from the same trajectory. Everything is
 //! deterministic from a seed.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod flight_plan;
 pub mod import;
 pub mod lidar;

@@ -192,8 +192,7 @@ fn a_nan_waypoint_is_refused_before_any_flight() {
         wp(0.0, DVec3::ZERO),
         wp(1.0, DVec3::new(f64::NAN, 0.0, 0.0)),
     ])
-    .err()
-    .expect("refused");
+    .expect_err("refused");
     assert!(err.to_string().contains('1'), "names the waypoint: {err}");
 }
 

@@ -477,6 +477,8 @@ fn stage_label(name: &str) -> &str {
     }
 }
 
+/// A latency percentile's name and how to read it from a stage's figures.
+type Mark = (&'static str, fn(&LatencyUs) -> u64);
 /// One row per stage on a log latency axis in ms: markers at p50, p90, p99, p99.9 and max
 /// joined by a line, the p50 and p99 written beside, and the scan period for reference.
 fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Result<()> {
@@ -542,7 +544,7 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
             ""
         }
     );
-    let marks: [(&str, fn(&LatencyUs) -> u64); 5] = [
+    let marks: [Mark; 5] = [
         ("p50", |l| l.p50),
         ("p90", |l| l.p90),
         ("p99", |l| l.p99),
@@ -582,7 +584,7 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
                 RGBColor(150, 150, 150).stroke_width(3),
             )
         }))?;
-        let text = TextStyle::from(ticks()).pos(Pos::new(HPos::Left, VPos::Center));
+        let text = ticks().pos(Pos::new(HPos::Left, VPos::Center));
         let key_row = |k: usize| (MARGIN + 14 + 26 * k as u32) as i32;
         for (k, (name, value)) in marks.iter().enumerate() {
             let colour = viridis(k as f64 / 4.0);
@@ -602,7 +604,7 @@ fn draw(r: &LatencyReport, period_ms: Option<f64>, path: &Path) -> anyhow::Resul
                     significant(ms(l.p99))
                 ),
                 (ms(l.max) * 1.35, at(i)),
-                TextStyle::from(ticks()).pos(Pos::new(HPos::Left, VPos::Center)),
+                ticks().pos(Pos::new(HPos::Left, VPos::Center)),
             )
         }))?;
         if let Some(period) = period_ms {

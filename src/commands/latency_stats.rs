@@ -55,6 +55,7 @@ impl StageLatencies {
 
     fn record(&mut self, name: &'static str, ns: u64) {
         let interval = self.expected_interval_us;
+        #[allow(clippy::expect_used, reason = "constant, valid bounds")]
         let h = self.histograms.entry(name).or_insert_with(|| {
             Histogram::new_with_bounds(1, MAX_US, 3).expect("constant bounds are valid")
         });

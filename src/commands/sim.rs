@@ -116,8 +116,8 @@ pub fn run(command: SimCommand) -> anyhow::Result<ExitCode> {
     match command {
         SimCommand::Scenes => {
             println!(
-                "{:<18} {:>9} {:>8} {:>8}  {}",
-                "scene", "length m", "speed", "time s", "what"
+                "{:<18} {:>9} {:>8} {:>8}  what",
+                "scene", "length m", "speed", "time s"
             );
             for kind in SceneKind::ALL {
                 let (length, speed) = kind.paper_flight();

@@ -4,6 +4,9 @@
 //!   figures), read back as p50/p90/p99/max.
 //! - [`TestRng`]: one deterministic random generator (SplitMix64).
 
+// A helper of tests and benches: it may expect what cannot fail.
+#![warn(clippy::print_stdout)]
+
 mod percentiles;
 mod rng;
 

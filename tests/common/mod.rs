@@ -97,6 +97,7 @@ impl Proc {
 
     pub fn signal(&self, signal: i32) {
         if let Some(child) = &self.child {
+            // SAFETY: kill(2) with a pid and a signal number; no memory is involved.
             unsafe {
                 libc::kill(child.id() as libc::pid_t, signal);
             }

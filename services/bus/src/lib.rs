@@ -14,6 +14,8 @@
 //! ports have the shared-memory path alone, and a bus asked for the copy transport refuses
 //! to open ([`BusError::TransportNotBuilt`]).
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 mod clock;
 mod config;
 mod dynamic;

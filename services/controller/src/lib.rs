@@ -10,6 +10,8 @@
 //! - [`Controller`]: one [`MotorCommand`](aeos_types::MotorCommand) per step for a
 //!   configured [`Policy`].
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 mod cholesky;
 mod compact;
 mod config;

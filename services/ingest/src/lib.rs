@@ -7,6 +7,8 @@
 //! allocates only when it is created and writes into caller-provided buffers, so the
 //! process shell can let it write straight into shared memory.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod assembler;
 pub mod config;
 pub mod error;

@@ -106,17 +106,21 @@ mod allocation_counter {
     unsafe impl GlobalAlloc for CountingAllocator {
         unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
             count();
+            // SAFETY: the caller's arguments, passed on to the system allocator unchanged.
             unsafe { System.alloc(layout) }
         }
         unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
             count();
+            // SAFETY: the caller's arguments, passed on to the system allocator unchanged.
             unsafe { System.alloc_zeroed(layout) }
         }
         unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
             count();
+            // SAFETY: the caller's arguments, passed on to the system allocator unchanged.
             unsafe { System.realloc(ptr, layout, new_size) }
         }
         unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+            // SAFETY: the caller's arguments, passed on to the system allocator unchanged.
             unsafe { System.dealloc(ptr, layout) }
         }
     }

@@ -3,6 +3,8 @@
 //! chain, an iterated error-state Kalman filter on the manifold, and an incremental voxel
 //! map.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod deskew;
 pub mod odometry;
 pub mod propagation;

@@ -149,7 +149,7 @@ pub fn iterated_update(
         let mut rhs = -(prior_information * difference);
         let mut rhs_pose = rhs.fixed_rows_mut::<6>(0);
         rhs_pose -= htr;
-        let Some(mut correction) = information.clone().cholesky().map(|c| c.solve(&rhs)) else {
+        let Some(mut correction) = information.cholesky().map(|c| c.solve(&rhs)) else {
             return Err(UpdateError::NonFinite);
         };
         report.degenerate_count = 0;

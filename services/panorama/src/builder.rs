@@ -84,6 +84,10 @@ impl PanoramaBuilder {
         let min_range_sq = min_range_m * min_range_m;
         let (older, newer) = self.local_map.points_in_world();
         // `max_points` is at most MAX_POINTS_MAX, so every index fits the key's low half.
+        #[allow(
+            clippy::expect_used,
+            reason = "the local map holds at most MAX_POINTS_MAX points"
+        )]
         let first_newer = u32::try_from(older.len()).expect("local map within MAX_POINTS_MAX");
         self.keys_hi.fill(EMPTY_KEY);
         self.keys_lo.fill(EMPTY_KEY);

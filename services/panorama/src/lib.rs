@@ -15,6 +15,8 @@
 //! `u = floor((pi + atan2(y, x)) / (2 pi) * W)` and `v = floor((pi/2 - asin(z / |p|)) / pi * H)`,
 //! row-major, 0 where nothing was seen.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 mod angles;
 mod binning;
 mod builder;

@@ -141,6 +141,10 @@ fn whole_lanes(row: PixelRow, first: usize) -> Lanes {
 }
 
 #[inline(always)]
+#[allow(
+    clippy::expect_used,
+    reason = "callers pass a first index LANES before the end"
+)]
 fn whole_lane(values: &[f32], first: usize) -> [f32; LANES] {
     values[first..first + LANES]
         .try_into()
@@ -185,6 +189,7 @@ fn normals_of_lanes(
         known[lane] = u32::from((normal[0] != 0.0) | (normal[1] != 0.0) | (normal[2] != 0.0));
     }
     for (axis, values) in block.iter_mut().zip(&normals) {
+        #[allow(clippy::expect_used, reason = "a slice of exactly LANES values")]
         let out: &mut [f32; LANES] = (&mut axis[offset..offset + LANES])
             .try_into()
             .expect("a group within the block");

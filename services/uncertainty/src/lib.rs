@@ -24,6 +24,8 @@
 //! [`SampleStats`]; they never reach U. An angle that sees nothing gets the finite
 //! regularisation bound, and the stats say so.
 
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
+
 pub mod config;
 pub mod coverage;
 pub mod error;

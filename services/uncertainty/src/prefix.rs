@@ -86,6 +86,10 @@ impl RowPrefixSum {
         } = row;
         let mut running = [0.0; CHANNELS];
         copy_channels(&running, &mut self.sums[0]);
+        #[allow(
+            clippy::needless_range_loop,
+            reason = "u indexes several rows and the directions"
+        )]
         for u in 0..WIDTH {
             let pixel = v * WIDTH + u;
             let direction = directions.direction_in_body(u, v);

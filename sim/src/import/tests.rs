@@ -21,12 +21,12 @@ fn maps_dir() -> Option<PathBuf> {
 
 fn map_file(name: &str) -> Option<PathBuf> {
     let Some(dir) = maps_dir() else {
-        println!("SKIPPED: shared/data/maps not found next to the workspace; no test of {name}");
+        eprintln!("SKIPPED: shared/data/maps not found next to the workspace; no test of {name}");
         return None;
     };
     let p = dir.join(name);
     if !p.is_file() {
-        println!("SKIPPED: {} not found", p.display());
+        eprintln!("SKIPPED: {} not found", p.display());
         return None;
     }
     Some(p)
@@ -55,7 +55,7 @@ fn assert_extent_near(name: &str, ext: DVec3, want: DVec3, tol: f64) {
 fn report(name: &str, m: &PointMap, s: &ReadStats) -> DVec3 {
     let (lo, hi) = bbox(&m.points);
     let ext = hi - lo;
-    println!(
+    eprintln!(
         "{name}: {} points kept of {} declared ({} non-finite dropped), intensity {}, \
          extent {:.2} x {:.2} x {:.2} m, min ({:.2}, {:.2}, {:.2}), max ({:.2}, {:.2}, {:.2})",
         m.points.len(),
@@ -100,7 +100,7 @@ fn assert_msg(msg: &str, file: &str, needles: &[&str]) {
     for n in needles {
         assert!(msg.contains(n), "message lacks '{n}': {msg}");
     }
-    println!("ok: {msg}");
+    eprintln!("ok: {msg}");
 }
 
 /// A greedy LZF compressor (hash of 3 bytes, offsets up to 8192, lengths up to 264).
@@ -322,7 +322,7 @@ fn import_real_room_scan1_pcd() {
         let mut v: Vec<f64> = m.points.iter().map(|p| p[k]).collect();
         v.sort_by(f64::total_cmp);
         let robust = v[n * 99 / 100] - v[n / 100];
-        println!("room_scan1.pcd: 1st-99th percentile extent[{k}] = {robust:.2} m");
+        eprintln!("room_scan1.pcd: 1st-99th percentile extent[{k}] = {robust:.2} m");
         assert!(
             (2.0..12.0).contains(&robust),
             "room extent[{k}] = {robust} m (1st-99th percentile) is not room-sized"
@@ -401,11 +401,11 @@ fn import_real_las_corrupted_copies_are_format_errors() {
     }
     let f = write(dir.path(), "garbled.laz", &bad);
     match read_las(&f) {
-        Ok(m) => println!(
+        Ok(m) => eprintln!(
             "garbled.laz: decoded {} points (no checksum in LAZ)",
             m.points.len()
         ),
-        Err(e) => println!("garbled.laz: {e}"),
+        Err(e) => eprintln!("garbled.laz: {e}"),
     }
 }
 

@@ -38,7 +38,7 @@ mod tests {
                 ((d.y.atan2(d.x) + std::f64::consts::PI) / std::f64::consts::FRAC_PI_2) as usize;
             quadrants[q.min(3)] += 1;
         }
-        assert!(lo >= -7.0 - 1e-9 && lo < -6.5, "{lo}");
+        assert!((-7.0 - 1e-9..-6.5).contains(&lo), "{lo}");
         assert!(hi <= 52.0 + 1e-9 && hi > 51.5, "{hi}");
         for q in quadrants {
             assert!((4_700..5_300).contains(&q), "{quadrants:?}");

@@ -97,7 +97,7 @@ mod tests {
                     "{angle}: error {err} > {half}"
                 );
             }
-            println!(
+            eprintln!(
                 "{tpr} ticks/rev: worst quantisation error {worst:.3e} rad, half tick {half:.3e}"
             );
         }

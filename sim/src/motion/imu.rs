@@ -197,7 +197,7 @@ mod tests {
         let expect_g = noise.gyro_noise_density * rate.sqrt();
         for k in 0..3 {
             let (sa, sg) = (std_dev(&acc[k]), std_dev(&gyr[k]));
-            println!(
+            eprintln!(
                 "axis {k}: accel std {sa:.4e} (expected {expect_a:.4e}), gyro std {sg:.4e} (expected {expect_g:.4e})"
             );
             assert!(
@@ -246,7 +246,7 @@ mod tests {
             let vg = gyro_sq[i] / samples;
             let ea = noise.accel_bias_random_walk.powi(2) * t;
             let eg = noise.gyro_bias_random_walk.powi(2) * t;
-            println!(
+            eprintln!(
                 "t = {t:>4} s: accel bias var {va:.3e} (rw² t = {ea:.3e}), gyro bias var {vg:.3e} (rw² t = {eg:.3e})"
             );
             // 1200 realisations: the variance estimate has a relative sd of ~4%.

@@ -101,7 +101,7 @@ fn check_derivatives(traj: &Trajectory, label: &str) {
         }
         assert_eq!(traj.pose_at(t), s.pose, "pose_at differs from state_at");
     }
-    println!(
+    eprintln!(
         "{label}: finite-difference errors: velocity {:.1e} m/s, acceleration {:.1e} m/s², \
          angular velocity {:.1e} rad/s, angular acceleration {:.1e} rad/s²",
         worst[0], worst[1], worst[2], worst[3]
@@ -159,7 +159,7 @@ fn constant_waypoints_read_gravity_exactly_and_no_rotation() {
             worst = worst.max((accel.z - GRAVITY).abs());
         }
     }
-    println!("at rest: |accel_z - g| <= {worst:.1e} m/s² over yaws 0, 0.7, -2.5 rad");
+    eprintln!("at rest: |accel_z - g| <= {worst:.1e} m/s² over yaws 0, 0.7, -2.5 rad");
     assert!(worst <= 4.0 * f64::EPSILON * GRAVITY, "{worst}");
 }
 
@@ -323,7 +323,7 @@ fn along_path_flies_the_path_at_speed_with_yaw_along_travel() {
         }
         t += 10 * MS;
     }
-    println!(
+    eprintln!(
         "along_path: {length:.2} m in {:.2} s, speed {cruise_min:.4}..{max_speed:.4} m/s in cruise, \
          along-track accel <= {max_along:.3} m/s², lateral <= {max_lateral:.3} m/s², \
          yaw - heading <= {:.3}°, vertices within {:.2e} m",
@@ -437,7 +437,7 @@ fn strapdown_integration_of_the_imu_reproduces_the_flight() {
         worst_att = worst_att.max(q.angle_between(truth.pose.rotation));
     }
     let end = traj.state_at(t0 + steps * dt_ns);
-    println!(
+    eprintln!(
         "strapdown over 10 s ({:.1} m): position error <= {:.2e} m, attitude error <= {:.2e}°, \
          final velocity error {:.2e} m/s",
         traj.window(t0, t0 + steps * dt_ns).unwrap().length_m(),
@@ -464,7 +464,7 @@ fn shared_trajectories() -> Option<PathBuf> {
 #[test]
 fn real_tum_trajectories_are_resampled_through_their_samples() {
     let Some(dir) = shared_trajectories() else {
-        println!("SKIPPED: ../shared/data/trajectories is absent (set AEOS_SHARED_DATA)");
+        eprintln!("SKIPPED: ../shared/data/trajectories is absent (set AEOS_SHARED_DATA)");
         return;
     };
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -478,7 +478,7 @@ fn real_tum_trajectories_are_resampled_through_their_samples() {
         .collect();
     files.sort();
     if files.is_empty() {
-        println!(
+        eprintln!(
             "SKIPPED: no ctu_*.txt or freiburg1_xyz-groundtruth.txt in {}",
             dir.display()
         );
@@ -489,7 +489,7 @@ fn real_tum_trajectories_are_resampled_through_their_samples() {
         let samples = read_tum(path).unwrap();
         let traj = Trajectory::from_tum(&samples).unwrap();
         let stats = flight_stats(&traj, &samples);
-        println!("{name}: {} samples; from_tum: {stats}", samples.len());
+        eprintln!("{name}: {} samples; from_tum: {stats}", samples.len());
         assert!(
             stats.fit < 0.01,
             "{name}: a sample is {} m off the spline",
@@ -509,7 +509,7 @@ fn real_tum_trajectories_are_resampled_through_their_samples() {
             // accelerations; the smoothed variant is the one to fly.
             let smooth = Trajectory::from_tum_smoothed(&samples, 0.1).unwrap();
             let s = flight_stats(&smooth, &samples);
-            println!("{name}: from_tum_smoothed(σ = 0.1 s): {s}");
+            eprintln!("{name}: from_tum_smoothed(σ = 0.1 s): {s}");
             assert!(s.fit < 0.02, "{name}: {s}");
             assert!(s.max_accel < stats.max_accel / 5.0, "{name}: {s}");
         }

@@ -162,12 +162,12 @@ pub fn write_tum(path: &Path, poses: &[(f64, RigidTransform)]) -> Result<(), Tum
             });
         }
         let (p, q) = (pose.translation, pose.rotation);
-        writeln!(
+        // Writing to a String cannot fail.
+        let _ = writeln!(
             text,
             "{t} {} {} {} {} {} {} {}",
             p.x, p.y, p.z, q.x, q.y, q.z, q.w
-        )
-        .expect("writing to a String cannot fail");
+        );
     }
     let io = |source| TumError::Io {
         path: path.to_owned(),

@@ -46,7 +46,7 @@ impl Slots {
             return slot;
         }
         let slot = self.stamps.len();
-        if slot % CHUNK_SLOTS == 0 {
+        if slot.is_multiple_of(CHUNK_SLOTS) {
             self.chunks
                 .push(vec![DVec3::ZERO; CHUNK_SLOTS * self.stride].into_boxed_slice());
         }

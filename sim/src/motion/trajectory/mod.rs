@@ -172,7 +172,7 @@ impl Trajectory {
         let mut out = Self {
             origin_ns: origin as i128,
             start_ns: times[0],
-            end_ns: *times.last().unwrap(),
+            end_ns: times[times.len() - 1],
             piece_start: t[..t.len() - 1].to_vec(),
             pieces,
             length_m: 0.0,

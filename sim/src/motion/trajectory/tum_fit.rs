@@ -209,7 +209,7 @@ fn smooth_on_grid(times: &[u64], channels: &[[f64; 4]], sigma: f64) -> (Vec<u64>
         .iter()
         .map(|&x| (x - times[0]) as f64 * 1e-9)
         .collect();
-    let duration = *t.last().unwrap();
+    let duration = t[t.len() - 1];
     let steps = ((duration / (0.5 * sigma)).ceil() as usize).max(1);
     let total_ns = times[times.len() - 1] - times[0];
     let mut out_t = Vec::with_capacity(steps + 1);
