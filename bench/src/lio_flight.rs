@@ -140,6 +140,3 @@ impl Recorder for FlightRecorder<'_> {
         Ok(())
     }
 }
-
-/// CPU time consumed by all threads of this process, ns.
-pub use aeos_types::clock::process_cpu_ns;

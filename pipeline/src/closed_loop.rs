@@ -30,7 +30,8 @@ pub enum Start {
 /// Everything a closed-loop flight is set up with.
 #[derive(Debug, Clone)]
 pub struct ClosedLoopConfig {
-    /// The simulator, with the sensor model every stage shares.
+    /// The simulator, with the sensor model every stage shares. Its `start_ns` is set from
+    /// `start`.
     pub sim: SimConfig,
     pub ingest: IngestConfig,
     pub lio: LioConfig,
@@ -186,10 +187,10 @@ impl ClosedLoop {
             scans_failed: 0,
         };
         let mut failure: Option<ClosedLoopError> = None;
-        for packet in self.frame.packets.iter().take(self.frame.packet_count) {
-            let used = aeos_types::Message::used_len(&**packet);
+        for packet in self.frame.packets() {
+            let used = aeos_types::Message::used_len(packet);
             bytemuck::bytes_of_mut(&mut *self.packet)[..used]
-                .copy_from_slice(&bytemuck::bytes_of(&**packet)[..used]);
+                .copy_from_slice(&bytemuck::bytes_of(packet)[..used]);
             self.packet.trace.stamp(Stage::Source, clock.now_ns());
             let (cpu_before, wall_before) = (aeos_types::clock::process_cpu_ns(), clock.now_ns());
             let active = &mut self.active;

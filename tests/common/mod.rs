@@ -253,16 +253,9 @@ impl StatusWatch {
     }
 }
 
-/// Waits until `predicate` holds, polling; panics with `what` after `timeout`.
-pub fn wait_until(what: &str, timeout: Duration, mut predicate: impl FnMut() -> bool) {
-    let deadline = Instant::now() + timeout;
-    while !predicate() {
-        assert!(
-            Instant::now() < deadline,
-            "timed out after {timeout:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(50));
-    }
+/// Waits until `predicate` holds, polling every 50 ms; panics with `what` after `timeout`.
+pub fn wait_until(what: &str, timeout: Duration, predicate: impl FnMut() -> bool) {
+    aeos_testkit::wait_until(what, timeout, Duration::from_millis(50), predicate);
 }
 
 pub fn temp_dir() -> tempfile::TempDir {

@@ -5,7 +5,7 @@
 use std::f64::consts::{FRAC_PI_2, PI, TAU};
 
 use aeos_panorama::{Grid, PanoramaBuilder, PanoramaConfig, FAST_ATAN2_MAX_ERROR};
-use aeos_testkit::TestRng;
+use aeos_testkit::{unit_vector, TestRng};
 use aeos_types::{Panorama, RegisteredScan, RigidTransform, WorldPoint, SCAN_MAX_POINTS};
 use glam::{DQuat, DVec3};
 
@@ -56,7 +56,7 @@ fn room_scan_points(position: DVec3, seed: u64) -> Vec<[f32; 3]> {
     let mut rng = TestRng::new(seed);
     (0..RAYS)
         .map(|_| {
-            let d = DVec3::from_array(rng.unit_vector());
+            let d = DVec3::from_array(unit_vector(&mut rng));
             let (t, _) = hit_wall(position, d);
             (position + d * t).as_vec3().to_array()
         })

@@ -1,6 +1,6 @@
 //! What the bus's integration tests share.
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use aeos_bus::{Bus, BusConfig};
 
@@ -20,13 +20,6 @@ impl Drop for DomainGuard {
 /// Waits until `predicate` holds, polling every millisecond; panics with `what` after
 /// `timeout`.
 #[allow(dead_code)]
-pub fn wait_until(what: &str, timeout: Duration, mut predicate: impl FnMut() -> bool) {
-    let deadline = Instant::now() + timeout;
-    while !predicate() {
-        assert!(
-            Instant::now() < deadline,
-            "timed out after {timeout:?} waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(1));
-    }
+pub fn wait_until(what: &str, timeout: Duration, predicate: impl FnMut() -> bool) {
+    aeos_testkit::wait_until(what, timeout, Duration::from_millis(1), predicate);
 }
