@@ -448,9 +448,21 @@ pub fn ape_se3_or_origin(
     if let Ok(r) = ape(reference, estimate, Alignment::Se3, 0.01, 0.0) {
         return (Some(r), "se3");
     }
-    let (Some(r0), Some(e0)) = (reference.first(), estimate.first()) else {
-        return (None, "none");
-    };
+    match ape_origin_aligned(reference, estimate) {
+        Some(r) => (Some(r), "origin"),
+        None => (None, "none"),
+    }
+}
+
+/// APE with the estimate aligned at its first pose onto the reference pose nearest in time
+/// (evo's `--align_origin`, with stamps matched within 10 ms). `None` without poses.
+pub fn ape_origin_aligned(reference: &[TumSample], estimate: &[TumSample]) -> Option<ApeResult> {
+    let e0 = estimate.first()?;
+    let r0 = reference.iter().min_by(|a, b| {
+        (a.time_s - e0.time_s)
+            .abs()
+            .total_cmp(&(b.time_s - e0.time_s).abs())
+    })?;
     // world_from_estimate = reference0 * estimate0^-1
     let rotation = r0.orientation * e0.orientation.inverse();
     let translation = r0.position - rotation * e0.position;
@@ -462,10 +474,7 @@ pub fn ape_se3_or_origin(
             orientation: rotation * s.orientation,
         })
         .collect();
-    (
-        ape(reference, &aligned, Alignment::None, 0.01, 0.0).ok(),
-        "origin",
-    )
+    ape(reference, &aligned, Alignment::None, 0.01, 0.0).ok()
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@
 
 pub mod ape;
 pub mod lio_flight;
+pub mod rte;
 pub mod sim_scan;
 pub mod transport;
 

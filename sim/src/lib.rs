@@ -14,10 +14,12 @@ pub mod lidar;
 pub mod motion;
 pub mod open_loop;
 pub mod raycast;
+pub mod realism;
 pub mod rng;
 pub mod scene;
 mod simulator;
 
 pub use flight_plan::{FlightPlan, FlightPlanError, START_NS};
+pub use realism::Realism;
 pub use rng::SimRng;
 pub use simulator::{SensorFrame, Sim, SimConfig, SimError};

@@ -13,6 +13,7 @@ use rayon::prelude::*;
 
 use crate::lidar;
 use crate::motion::{EncoderSynth, ImuNoise, ImuSynth, Motor, MotorLimits, Trajectory};
+use crate::realism::{ImuErrors, Realism};
 use crate::scene::Scene;
 use crate::SimRng;
 
@@ -36,6 +37,8 @@ pub struct SimConfig {
     /// Join the trajectory at this sensor time instead of its start (rounded up to a whole
     /// scan period after the start, so that scans stay aligned to the period).
     pub start_ns: Option<u64>,
+    /// The imperfections of real hardware to fly (default none: the ideal simulator).
+    pub realism: Realism,
 }
 
 impl Default for SimConfig {
@@ -53,6 +56,7 @@ impl Default for SimConfig {
             initial_rotor_speed: 0.0,
             parallel: false,
             start_ns: None,
+            realism: Realism::default(),
         }
     }
 }
@@ -128,6 +132,11 @@ pub struct Sim {
     next_encoder_ns: u64,
     sequences: [u64; 3],
     range_noise: NoiseTable,
+    /// Per-return direction noise (three samples per return), when the realism has it.
+    angular_noise: Option<NoiseTable>,
+    /// The true `body_from_motor_base` when the rotor axis is off its nominal.
+    true_motor_base: Option<RigidTransform>,
+    encoder_jitter: SimRng,
 }
 
 impl Sim {
@@ -188,9 +197,30 @@ impl Sim {
         let first_point = ((start - origin) as f64 / config.sensor.point_period_ns()).ceil() as u64;
         let mut motor = Motor::new(config.motor, 0.0, start);
         motor.command(start, config.initial_rotor_speed);
+        config.realism.validate().map_err(|e| SimError::Config {
+            field: "realism",
+            reason: e.to_string(),
+        })?;
         let rng = SimRng::new(config.seed);
+        let realism = &config.realism;
+        let mut imu = ImuSynth::new(config.imu_rate_hz, config.imu_noise, rng.fork(1));
+        if realism.imu != crate::realism::ImuRealism::default() {
+            let errors = ImuErrors::draw(&realism.imu, &mut rng.fork(3));
+            imu = imu
+                .with_biases(errors.accel_bias, errors.gyro_bias)
+                .with_errors(errors);
+        }
+        let angular_noise =
+            (realism.lidar.angular_sigma_deg > 0.0).then(|| NoiseTable::new(rng.fork(5)));
+        let true_motor_base = (realism.rotor.axis_error_deg != [0.0, 0.0]).then(|| {
+            let nominal = config.sensor.mounting.body_from_motor_base;
+            nominal.compose(&RigidTransform::new(realism.rotor.axis_tilt(), DVec3::ZERO))
+        });
         Ok(Self {
-            imu: ImuSynth::new(config.imu_rate_hz, config.imu_noise, rng.fork(1)),
+            imu,
+            angular_noise,
+            true_motor_base,
+            encoder_jitter: rng.fork(4),
             encoder: EncoderSynth::new(config.encoder_ticks),
             scene,
             trajectory,
@@ -311,13 +341,24 @@ impl Sim {
 
     fn synthesise_encoder(&mut self, end: u64, out: &mut SensorFrame) {
         let period = (1e9 / self.config.encoder_rate_hz) as u64;
+        let rotor = &self.config.realism.rotor;
+        let (offset_ns, jitter_ns) = (rotor.encoder_offset_ns(), rotor.encoder_jitter_us * 1e3);
         while self.next_encoder_ns <= end {
             let t = self.next_encoder_ns;
             let mut m: RawEncoder = bytemuck::Zeroable::zeroed();
             m.trace.seq = self.sequences[2];
             m.trace.origin_time_ns = t;
             m.time_ns = t;
-            m.ticks = self.encoder.ticks(self.motor.angle_at(t));
+            // Stamped `t`, read at the true instant the offset and jitter say.
+            let read_at = if offset_ns == 0.0 && jitter_ns == 0.0 {
+                t
+            } else {
+                let late = offset_ns + jitter_ns * self.encoder_jitter.normal();
+                (t as f64 - late).max(0.0) as u64
+            };
+            m.ticks = self
+                .encoder
+                .ticks(rotor.rippled_angle(self.motor.angle_at(read_at)));
             m.ticks_per_rev = self.config.encoder_ticks;
             out.encoder.push(m);
             self.sequences[2] += 1;
@@ -368,11 +409,25 @@ impl Sim {
         );
         let noise = &self.range_noise;
         let time_of = |index: u64| origin_ns + (index as f64 * period) as u64;
+        let realism = &self.config.realism;
+        let true_motor_base = self.true_motor_base;
         let world_from_lidar_at = |t: u64| {
-            trajectory
-                .pose_at(t)
-                .compose(&model.mounting.body_from_lidar(motor.angle_at(t)))
+            let angle = realism.rotor.rippled_angle(motor.angle_at(t));
+            let body_from_lidar = match true_motor_base {
+                None => model.mounting.body_from_lidar(angle),
+                Some(base) => aeos_types::Mounting {
+                    body_from_motor_base: base,
+                    ..model.mounting
+                }
+                .body_from_lidar(angle),
+            };
+            trajectory.pose_at(t).compose(&body_from_lidar)
         };
+        let angular = self
+            .angular_noise
+            .as_ref()
+            .map(|table| (table, realism.lidar.angular_sigma_rad()));
+        let lidar_realism = &realism.lidar;
         let cast_run = |(run, slots): (usize, &mut [RawLidarPoint])| {
             let first = first_index + (run * POSE_RUN) as u64;
             let (t_a, t_b) = (time_of(first), time_of(first + POSE_RUN as u64));
@@ -385,7 +440,20 @@ impl Sim {
                 let rotation = pose_a.rotation.lerp(pose_b.rotation, f).normalize();
                 let origin = pose_a.translation.lerp(pose_b.translation, f);
                 let direction = lidar::direction(model, index);
-                let hit = geometry.cast(origin, rotation * direction, 1e-3, model.max_range_m);
+                // The beam leaves along its true direction; the sensor reports the nominal.
+                let beam = match angular {
+                    None => direction,
+                    Some((table, sigma)) => {
+                        let k = index.wrapping_mul(3);
+                        let normals =
+                            DVec3::new(table.sample(k), table.sample(k + 1), table.sample(k + 2));
+                        crate::realism::perturbed_beam(direction, sigma, normals)
+                    }
+                };
+                let ray = rotation * beam;
+                let hit = geometry
+                    .cast(origin, ray, 1e-3, model.max_range_m)
+                    .filter(|h| lidar_realism.keeps(h.range, h.normal.dot(ray)));
                 let range = hit.map(|h| h.range + model.range_sigma_m * noise.sample(index));
                 let p = match range {
                     Some(r) if r >= model.min_range_m && r <= model.max_range_m => direction * r,

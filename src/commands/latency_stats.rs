@@ -53,7 +53,7 @@ impl StageLatencies {
         }
     }
 
-    fn record(&mut self, name: &'static str, ns: u64) {
+    pub fn record(&mut self, name: &'static str, ns: u64) {
         let interval = self.expected_interval_us;
         #[allow(clippy::expect_used, reason = "constant, valid bounds")]
         let h = self.histograms.entry(name).or_insert_with(|| {

@@ -4,6 +4,7 @@ mod ape;
 mod bench;
 mod bench_latency;
 mod bench_policies;
+mod eval;
 mod export_scans;
 pub mod fly;
 pub mod latency_stats;
@@ -46,6 +47,8 @@ pub enum Command {
     /// Benchmarks that print latency percentiles.
     #[command(subcommand)]
     Bench(bench::BenchCommand),
+    /// The paper's evaluation: every scene, policy, sensor and noise seed; resumable.
+    Eval(eval::EvalArgs),
     /// Absolute pose error of an estimated trajectory against a reference, as evo_ape computes it.
     Ape(ape::ApeArgs),
 }
@@ -62,6 +65,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Log(command) => log::run(command),
         Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),
+        Command::Eval(args) => eval::run(args),
         Command::Ape(args) => ape::run(args),
     }
 }

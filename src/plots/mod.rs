@@ -3,7 +3,10 @@
 //! text is set in DejaVu Sans, embedded in the binary (assets/fonts/), so that no system
 //! font or fontconfig is needed.
 
+mod rotor_panels;
 pub mod scene_views;
+
+pub use rotor_panels::rotor_panels;
 
 use std::path::Path;
 use std::sync::OnceLock;

@@ -5,6 +5,7 @@
 use glam::DVec3;
 
 use super::trajectory::{MotionState, GRAVITY};
+use crate::realism::ImuErrors;
 use crate::SimRng;
 
 /// Continuous-time IMU noise parameters.
@@ -72,6 +73,9 @@ pub struct ImuSynth {
     gyro_sigma: f64,
     accel_walk_sigma: f64,
     gyro_walk_sigma: f64,
+    /// Scale factor, misalignment and vibration of a real part (none: ideal).
+    errors: Option<ImuErrors>,
+    samples: u64,
 }
 
 impl ImuSynth {
@@ -97,7 +101,16 @@ impl ImuSynth {
             gyro_sigma: noise.gyro_noise_density / dt.sqrt(),
             accel_walk_sigma: noise.accel_bias_random_walk * dt.sqrt(),
             gyro_walk_sigma: noise.gyro_bias_random_walk * dt.sqrt(),
+            errors: None,
+            samples: 0,
         }
+    }
+
+    /// Reads through `errors`' scale factor, misalignment and vibration (their turn-on
+    /// biases are given with [`ImuSynth::with_biases`]).
+    pub fn with_errors(mut self, errors: ImuErrors) -> Self {
+        self.errors = Some(errors);
+        self
     }
 
     /// Starts the biases at given values (turn-on bias) instead of zero.
@@ -127,14 +140,21 @@ impl ImuSynth {
     /// `random_walk · √dt · N(0, 1)`. Twelve normal draws per call whatever the noise, so
     /// the random stream does not depend on which parameters are zero.
     pub fn sample(&mut self, state: &MotionState) -> (DVec3, DVec3) {
-        let specific_force =
+        let mut specific_force =
             state.pose.rotation.inverse() * (state.acceleration + DVec3::new(0.0, 0.0, GRAVITY));
+        let mut angular_velocity = state.angular_velocity;
+        if let Some(errors) = &self.errors {
+            let t_s = self.samples as f64 / self.rate_hz;
+            (specific_force, angular_velocity) =
+                errors.apply(specific_force, angular_velocity, t_s);
+        }
+        self.samples += 1;
         let accel_white = self.normal3();
         let gyro_white = self.normal3();
         let accel_step = self.normal3();
         let gyro_step = self.normal3();
         let accel = specific_force + self.accel_bias + self.accel_sigma * accel_white;
-        let gyro = state.angular_velocity + self.gyro_bias + self.gyro_sigma * gyro_white;
+        let gyro = angular_velocity + self.gyro_bias + self.gyro_sigma * gyro_white;
         self.accel_bias += self.accel_walk_sigma * accel_step;
         self.gyro_bias += self.gyro_walk_sigma * gyro_step;
         (accel, gyro)

@@ -2,7 +2,7 @@
 //! (default) or the same cores in lockstep; then its APE, latency and pictures.
 
 mod lockstep;
-mod plots;
+pub mod plots;
 pub mod processes;
 pub mod report;
 
@@ -149,29 +149,41 @@ fn lockstep_setup<'a>(
     initial_rotor_speed: f64,
 ) -> anyhow::Result<lockstep::LockstepFlight<'a>> {
     let sensor = flight.sensor_model(&config.sensor)?;
-    let mut controller = config.controller.clone();
-    controller.policy = policy;
+    let mut closed_loop = closed_loop_config(config, sensor, policy, initial_rotor_speed)?;
+    closed_loop.sim.seed = flight.seed;
+    closed_loop.sim.parallel = true;
     Ok(lockstep::LockstepFlight {
         flight,
-        config: ClosedLoopConfig {
-            lio: config.lio.to_config(&sensor)?,
-            ingest: aeos_ingest::IngestConfig::default(),
-            active: Some(ActiveChainConfig {
-                panorama: config.panorama.clone(),
-                uncertainty: config.uncertainty,
-                fov: aeos_uncertainty::SensorFov::of(&sensor),
-                controller,
-            }),
-            sim: SimConfig {
-                sensor,
-                seed: flight.seed,
-                initial_rotor_speed,
-                parallel: true,
-                ..SimConfig::default()
-            },
-            start: Start::AtRest,
-        },
+        config: closed_loop,
         duration_s,
+    })
+}
+
+/// The closed loop of the onboard configuration with `sensor` and `policy`, from rest, with
+/// the simulator's defaults (noise seed 1, one thread, the ideal hardware).
+pub fn closed_loop_config(
+    config: &OnboardConfig,
+    sensor: aeos_types::SensorModel,
+    policy: aeos_controller::Policy,
+    initial_rotor_speed: f64,
+) -> anyhow::Result<ClosedLoopConfig> {
+    let mut controller = config.controller.clone();
+    controller.policy = policy;
+    Ok(ClosedLoopConfig {
+        lio: config.lio.to_config(&sensor)?,
+        ingest: aeos_ingest::IngestConfig::default(),
+        active: Some(ActiveChainConfig {
+            panorama: config.panorama.clone(),
+            uncertainty: config.uncertainty,
+            fov: aeos_uncertainty::SensorFov::of(&sensor),
+            controller,
+        }),
+        sim: SimConfig {
+            sensor,
+            initial_rotor_speed,
+            ..SimConfig::default()
+        },
+        start: Start::AtRest,
     })
 }
 

@@ -135,8 +135,6 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
     let pad = ((hi - lo) * 0.08).max(0.5);
     // Headroom above the curves for the legend.
     let speed_range = (lo - pad)..(hi + pad + (hi - lo) * 0.3);
-    let time_decimals = decimals_for(times.end);
-    let speed_decimals = decimals_for(hi - lo + 2.0 * pad);
     // The commanded speed holds until the next command: a step line.
     let mut commanded = Vec::with_capacity(series.commands.len() * 2);
     for (i, &(t, w)) in series.commands.iter().enumerate() {
@@ -157,21 +155,13 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
         let rest = titled(root, &title, &subtitle)?;
         let height = rest.dim_in_pixel().1;
         let (top, bottom) = rest.split_vertically(height * 45 / 100);
-        let mut angle = ChartBuilder::on(&top)
-            .margin(MARGIN)
-            .x_label_area_size(36)
-            .y_label_area_size(Y_LABEL_AREA)
-            .build_cartesian_2d(times.clone(), Ticked::every(0.0, TAU, TAU / 4.0))?;
-        angle
-            .configure_mesh()
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(GRID)
-            .label_style(ticks())
-            .axis_desc_style(axis())
-            .y_desc("rotor angle (encoder) [rad]")
-            .x_label_formatter(&|v| fixed(*v, time_decimals))
-            .y_label_formatter(&|v| quarter_turns(*v))
-            .draw()?;
+        let (mut angle, mut speed) = crate::plots::rotor_panels(
+            &top,
+            &bottom,
+            times.clone(),
+            speed_range.clone(),
+            "rotor angle (encoder) [rad]",
+        )?;
         angle.draw_series(
             series
                 .rotor
@@ -179,22 +169,6 @@ pub fn rotor(series: &FlightSeries, summary: &FlightSummary, path: &Path) -> any
                 .map(|&(t, a, _)| Circle::new((t - t0, a.rem_euclid(TAU)), 1, MEASURED.filled())),
         )?;
 
-        let mut speed = ChartBuilder::on(&bottom)
-            .margin(MARGIN)
-            .x_label_area_size(X_LABEL_AREA)
-            .y_label_area_size(Y_LABEL_AREA)
-            .build_cartesian_2d(times.clone(), speed_range.clone())?;
-        speed
-            .configure_mesh()
-            .light_line_style(TRANSPARENT)
-            .bold_line_style(GRID)
-            .label_style(ticks())
-            .axis_desc_style(axis())
-            .x_desc("time since the start of the flight [s]")
-            .y_desc("rotor speed [rad/s]")
-            .x_label_formatter(&|v| fixed(*v, time_decimals))
-            .y_label_formatter(&|v| fixed(*v, speed_decimals))
-            .draw()?;
         let measured_style = MEASURED.stroke_width(1);
         speed
             .draw_series(LineSeries::new(
@@ -406,19 +380,4 @@ pub fn panorama(
         )?;
         Ok(())
     })
-}
-
-/// An angle in rad at a multiple of a quarter turn as 0, π/2, π, 3π/2, 2π.
-fn quarter_turns(v: f64) -> String {
-    let quarters = (v / (TAU / 4.0)).round();
-    if (v - quarters * TAU / 4.0).abs() > 1e-6 {
-        return short(v);
-    }
-    match quarters as i64 {
-        0 => "0".to_string(),
-        1 => "\u{3c0}/2".to_string(),
-        2 => "\u{3c0}".to_string(),
-        q if q % 2 == 0 => format!("{}\u{3c0}", q / 2),
-        q => format!("{q}\u{3c0}/2"),
-    }
 }

@@ -1,0 +1,213 @@
+//! The realism models as the simulator flies them, each against its specification: the
+//! encoder's time offset and jitter, the rotor-axis error, the IMU's turn-on bias, and the
+//! IMU's Allan deviation against its white noise and bias random walk.
+
+use std::f64::consts::TAU;
+use std::sync::Arc;
+
+use aeos_sim::motion::{ImuNoise, ImuSynth, MotionState, Trajectory, GRAVITY};
+use aeos_sim::realism::{ImuErrors, ImuRealism, Realism, RotorRealism};
+use aeos_sim::scene::{Scene, SceneKind};
+use aeos_sim::{Sim, SimConfig, SimRng};
+use aeos_types::RigidTransform;
+use glam::{DQuat, DVec3};
+
+const START: u64 = 1_000_000_000_000;
+const SPEED: f64 = 10.0;
+
+fn flight(config: SimConfig) -> Sim {
+    let scene = Arc::new(Scene::generate(SceneKind::RoadTunnel, 1).expect("scene"));
+    let trajectory =
+        Trajectory::along_path(&scene.path, scene.speed, 1.0, START).expect("trajectory");
+    Sim::new(scene, trajectory, config).expect("sim")
+}
+
+/// (stamp s, angle rad) of every encoder sample over `scans`, the rotor commanded to its
+/// top speed (10 rad/s).
+fn encoder_readings(realism: Realism, ticks: u32, scans: usize) -> Vec<(f64, f64)> {
+    let mut sim = flight(SimConfig {
+        realism,
+        encoder_ticks: ticks,
+        initial_rotor_speed: SPEED,
+        ..SimConfig::default()
+    });
+    let mut frame = sim.new_frame();
+    let mut readings = Vec::new();
+    for _ in 0..scans {
+        assert!(sim.step(Some(SPEED), &mut frame).expect("step"));
+        for e in &frame.encoder {
+            let angle = e.ticks as f64 / e.ticks_per_rev as f64 * TAU;
+            readings.push((e.time_ns as f64 * 1e-9, angle));
+        }
+    }
+    readings
+}
+
+#[test]
+fn encoder_samples_read_the_angle_of_offset_before_their_stamp_with_the_jitter() {
+    let ticks = 1 << 24;
+    // The motor reaches its speed in the first scans; compare after that.
+    let ideal = encoder_readings(Realism::default(), ticks, 30);
+    let late = encoder_readings(
+        Realism {
+            rotor: RotorRealism {
+                encoder_offset_us: 500.0,
+                encoder_jitter_us: 100.0,
+                ..Default::default()
+            },
+            ..Default::default()
+        },
+        ticks,
+        30,
+    );
+    assert_eq!(ideal.len(), late.len());
+    let lags_us: Vec<f64> = ideal
+        .iter()
+        .zip(&late)
+        .skip(ideal.len() / 2)
+        .map(|(a, b)| {
+            assert_eq!(a.0, b.0, "stamps stay on the grid");
+            let lag = (a.1 - b.1).rem_euclid(TAU);
+            lag / SPEED * 1e6
+        })
+        .collect();
+    let n = lags_us.len() as f64;
+    let mean = lags_us.iter().sum::<f64>() / n;
+    let sd = (lags_us.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+    assert!((mean - 500.0).abs() < 15.0, "mean lag {mean} us");
+    assert!((sd / 100.0 - 1.0).abs() < 0.15, "jitter {sd} us");
+}
+
+#[test]
+fn a_rotor_axis_error_moves_the_returns_and_nothing_else() {
+    let scan = |realism: Realism| {
+        let mut sim = flight(SimConfig {
+            realism,
+            ..SimConfig::default()
+        });
+        let mut frame = sim.new_frame();
+        let mut points = Vec::new();
+        let mut imu = Vec::new();
+        for _ in 0..3 {
+            assert!(sim.step(Some(8.0), &mut frame).expect("step"));
+            for p in frame.packets() {
+                points.extend(p.points[..p.len as usize].iter().map(|q| (q.x, q.y, q.z)));
+            }
+            imu.extend(frame.imu.iter().map(|m| m.gyro));
+        }
+        (points, imu)
+    };
+    let (ideal, ideal_imu) = scan(Realism::default());
+    let tilted = Realism {
+        rotor: RotorRealism {
+            axis_error_deg: [0.3, -0.2],
+            ..Default::default()
+        },
+        ..Default::default()
+    };
+    let (moved, moved_imu) = scan(tilted);
+    assert_eq!(ideal_imu, moved_imu, "the IMU does not see the rotor axis");
+    assert_eq!(ideal.len(), moved.len());
+    // The beams are the same in the LiDAR frame; only the ranges change, and by no more
+    // than a 0.36 deg tilt can move a hit on surfaces within the tunnel.
+    let changed = ideal.iter().zip(&moved).filter(|(a, b)| a != b).count();
+    assert!(
+        changed > ideal.len() / 2,
+        "{changed} of {} changed",
+        ideal.len()
+    );
+}
+
+fn at_rest() -> MotionState {
+    MotionState {
+        pose: RigidTransform::new(DQuat::IDENTITY, DVec3::ZERO),
+        velocity: DVec3::ZERO,
+        acceleration: DVec3::ZERO,
+        angular_velocity: DVec3::ZERO,
+        angular_acceleration: DVec3::ZERO,
+    }
+}
+
+#[test]
+fn a_static_imu_reads_its_turn_on_bias() {
+    let spec = ImuRealism {
+        gyro_turn_on_bias_dps: 0.1,
+        accel_turn_on_bias_mg: 1.5,
+        ..Default::default()
+    };
+    let errors = ImuErrors::draw(&spec, &mut SimRng::new(4));
+    let noise = ImuNoise {
+        accel_bias_random_walk: 0.0,
+        gyro_bias_random_walk: 0.0,
+        ..ImuNoise::mid360()
+    };
+    let mut imu = ImuSynth::new(200.0, noise, SimRng::new(8))
+        .with_biases(errors.accel_bias, errors.gyro_bias)
+        .with_errors(errors.clone());
+    let n = 200_000;
+    let (mut accel, mut gyro) = (DVec3::ZERO, DVec3::ZERO);
+    for _ in 0..n {
+        let (a, g) = imu.sample(&at_rest());
+        accel += a;
+        gyro += g;
+    }
+    let (accel, gyro) = (accel / n as f64, gyro / n as f64);
+    let gravity = errors.accel_matrix * DVec3::new(0.0, 0.0, GRAVITY);
+    // Within 4 sigma of the white noise's mean over 200k samples (gyro 2.5e-6 rad/s,
+    // accel 3.1e-5 m/s^2 per axis); the biases are 1.7e-3 rad/s and 1.5e-2 m/s^2.
+    assert!(
+        (gyro - errors.gyro_bias).length() < 1e-5,
+        "{gyro} vs {}",
+        errors.gyro_bias
+    );
+    assert!(
+        (accel - gravity - errors.accel_bias).length() < 1.3e-4,
+        "{accel} vs {}",
+        errors.accel_bias
+    );
+}
+
+/// Overlapping Allan deviation of `x` sampled at `rate` at cluster time `tau_s`.
+fn allan_deviation(x: &[f64], rate: f64, tau_s: f64) -> f64 {
+    let m = (tau_s * rate).round() as usize;
+    let mut theta = Vec::with_capacity(x.len() + 1);
+    theta.push(0.0);
+    for v in x {
+        let last = *theta.last().unwrap_or(&0.0);
+        theta.push(last + v / rate);
+    }
+    let tau = m as f64 / rate;
+    let n = theta.len();
+    let mut sum = 0.0;
+    for k in 0..n - 2 * m {
+        let d = theta[k + 2 * m] - 2.0 * theta[k + m] + theta[k];
+        sum += d * d;
+    }
+    (sum / (2.0 * tau * tau * (n - 2 * m) as f64)).sqrt()
+}
+
+#[test]
+fn the_gyros_allan_deviation_matches_its_noise_density_and_random_walk() {
+    let noise = ImuNoise::mid360();
+    let rate = 200.0;
+    let mut imu = ImuSynth::new(rate, noise, SimRng::new(21));
+    // Two hours at rest.
+    let n = (2.0 * 3600.0 * rate) as usize;
+    let gyro_x: Vec<f64> = (0..n).map(|_| imu.sample(&at_rest()).1.x).collect();
+    // White noise: sigma(tau) = N / sqrt(tau), read at 0.1 s where it dominates.
+    let white = allan_deviation(&gyro_x, rate, 0.1) * 0.1f64.sqrt();
+    assert!(
+        (white / noise.gyro_noise_density - 1.0).abs() < 0.05,
+        "N = {white} vs {}",
+        noise.gyro_noise_density
+    );
+    // Random walk: sigma(tau) = K sqrt(tau / 3), read at 600 s (12 clusters of 2 h: a
+    // loose bound; the white part there is 0.1 % of it).
+    let tau = 600.0;
+    let walk = allan_deviation(&gyro_x, rate, tau) / (tau / 3.0f64).sqrt();
+    assert!(
+        (walk / noise.gyro_bias_random_walk - 1.0).abs() < 0.35,
+        "K = {walk} vs {}",
+        noise.gyro_bias_random_walk
+    );
+}

@@ -1,0 +1,205 @@
+//! The evaluation's flights, each with the full configuration it flies and the cache key
+//! that configuration and this binary give it.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+use aeos_controller::Policy;
+use aeos_pipeline::ClosedLoopConfig;
+use aeos_sim::scene::SceneKind;
+use anyhow::Context;
+use serde::{Deserialize, Serialize};
+
+use super::flight::{FlightMetrics, Part};
+use super::settings::EvalSettings;
+use crate::onboard_config::OnboardConfig;
+
+/// One flight of the evaluation.
+#[derive(Debug, Clone)]
+pub struct Job {
+    /// The realism variant of a realism-effect run (`None` in the evaluation proper).
+    pub variant: Option<String>,
+    pub sensor: String,
+    pub scene: SceneKind,
+    pub policy: Policy,
+    pub noise_seed: u64,
+    pub part: Part,
+    pub config: ClosedLoopConfig,
+    /// SHA-1 of this binary and everything the flight depends on.
+    pub key: String,
+    /// Expected flight-seconds, for the progress bar.
+    pub seconds: f64,
+}
+
+impl Job {
+    /// `flights/<sensor>/<part>/<scene>/<policy>/seed<k>`.
+    pub fn dir(&self, out: &Path) -> PathBuf {
+        let root = match &self.variant {
+            None => out.join("flights"),
+            Some(v) => out.join("realism").join(v),
+        };
+        root.join(&self.sensor)
+            .join(self.part.name())
+            .join(self.scene.name())
+            .join(self.policy.name())
+            .join(format!("seed{}", self.noise_seed))
+    }
+}
+
+/// A finished flight as the cache keeps it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct CachedFlight {
+    pub key: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub variant: Option<String>,
+    pub sensor: String,
+    pub scene: String,
+    pub policy: String,
+    pub noise_seed: u64,
+    pub part: Part,
+    pub metrics: FlightMetrics,
+}
+
+impl CachedFlight {
+    pub fn of(job: &Job, metrics: FlightMetrics) -> Self {
+        Self {
+            key: job.key.clone(),
+            variant: job.variant.clone(),
+            sensor: job.sensor.clone(),
+            scene: job.scene.name().to_string(),
+            policy: job.policy.name().to_string(),
+            noise_seed: job.noise_seed,
+            part: job.part,
+            metrics,
+        }
+    }
+}
+
+pub fn cache_path(out: &Path, key: &str) -> PathBuf {
+    out.join("cache").join(format!("{key}.json"))
+}
+
+/// The cached result of `job`: `None` when not flown yet; a corrupt entry is reported and
+/// flown again.
+pub fn cached(out: &Path, job: &Job) -> Option<CachedFlight> {
+    let path = cache_path(out, &job.key);
+    let text = std::fs::read_to_string(&path).ok()?;
+    match serde_json::from_str::<CachedFlight>(&text) {
+        Ok(entry) if entry.key == job.key => Some(entry),
+        Ok(_) => {
+            tracing::warn!(
+                "{}: holds another flight's result; flying it again",
+                path.display()
+            );
+            None
+        }
+        Err(e) => {
+            tracing::warn!(
+                "{}: corrupt cache entry ({e}); flying it again",
+                path.display()
+            );
+            None
+        }
+    }
+}
+
+/// Writes the entry through a temporary file, so that an interrupted run leaves no half
+/// entry.
+pub fn store(out: &Path, entry: &CachedFlight) -> anyhow::Result<()> {
+    let path = cache_path(out, &entry.key);
+    let dir = out.join("cache");
+    std::fs::create_dir_all(&dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let partial = path.with_extension("json.partial");
+    std::fs::write(&partial, serde_json::to_string_pretty(entry)?)
+        .with_context(|| format!("cannot write {}", partial.display()))?;
+    std::fs::rename(&partial, &path).with_context(|| format!("cannot write {}", path.display()))?;
+    Ok(())
+}
+
+/// SHA-1 of the running binary: a rebuilt binary flies everything again.
+pub fn binary_digest() -> anyhow::Result<String> {
+    let exe = std::env::current_exe().context("cannot find this binary")?;
+    let mut file =
+        std::fs::File::open(&exe).with_context(|| format!("cannot read {}", exe.display()))?;
+    let mut hasher = sha1_smol::Sha1::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = file
+            .read(&mut buf)
+            .with_context(|| format!("cannot read {}", exe.display()))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    Ok(hasher.digest().to_string())
+}
+
+/// What a run was asked for, after the command line has narrowed the settings.
+pub struct Selection {
+    pub sensors: Vec<String>,
+    pub scenes: Vec<SceneKind>,
+    pub policies: Vec<Policy>,
+    pub seeds: Vec<u64>,
+    pub parts: Vec<Part>,
+    /// `Some(s)`: fly only the first `s` seconds of each part (`--quick`).
+    pub seconds: Option<f64>,
+}
+
+/// Every flight of `selection`, its configuration and its key. The scenes are loaded to
+/// learn each part's length.
+pub fn plan(
+    onboard: &OnboardConfig,
+    settings: &EvalSettings,
+    selection: &Selection,
+    variant: Option<&str>,
+    binary: &str,
+    scene_seconds: &dyn Fn(SceneKind) -> anyhow::Result<(f64, f64)>,
+) -> anyhow::Result<Vec<Job>> {
+    let mut jobs = Vec::new();
+    for sensor_name in &selection.sensors {
+        let sensor = aeos_types::SensorModel::preset(sensor_name)
+            .with_context(|| format!("sensor {sensor_name:?}"))?;
+        for &scene in &selection.scenes {
+            let (full_s, held_out_s) = scene_seconds(scene)?;
+            for &policy in &selection.policies {
+                let mut config = crate::commands::fly::closed_loop_config(
+                    onboard,
+                    sensor.clone(),
+                    policy,
+                    settings.protocol.initial_rotor_speed,
+                )?;
+                config.sim.realism = settings.realism.clone();
+                for &noise_seed in &selection.seeds {
+                    config.sim.seed = noise_seed;
+                    for &part in &selection.parts {
+                        let seconds = match part {
+                            Part::Full => full_s,
+                            Part::HeldOut => held_out_s,
+                        };
+                        let seconds = selection.seconds.map_or(seconds, |s| s.min(seconds));
+                        let description = format!(
+                            "{binary}\n{variant:?}\n{scene:?} scene seed {}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
+                            settings.protocol.scene_seed,
+                            settings.protocol.train_fraction,
+                            selection.seconds,
+                            settings.divergence,
+                        );
+                        jobs.push(Job {
+                            variant: variant.map(str::to_string),
+                            sensor: sensor_name.clone(),
+                            scene,
+                            policy,
+                            noise_seed,
+                            part,
+                            config: config.clone(),
+                            key: sha1_smol::Sha1::from(description).digest().to_string(),
+                            seconds,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    Ok(jobs)
+}
