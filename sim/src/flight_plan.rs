@@ -7,7 +7,9 @@ use std::sync::Arc;
 use glam::DVec3;
 
 use crate::import::{read_map, voxel_downsample, ImportError};
-use crate::motion::{follow_speed_profile, read_tum, Trajectory, TrajectoryError, TumError};
+use crate::motion::{
+    follow_speed_profile, human_like, read_tum, PilotStyle, Trajectory, TrajectoryError, TumError,
+};
 use crate::scene::{Scene, SceneError};
 
 /// Flights start at this sensor time, so that no time is near zero.
@@ -24,8 +26,11 @@ pub struct FlightPlan {
     pub map: Option<PathBuf>,
     pub trajectory: Option<PathBuf>,
     pub motion: Option<PathBuf>,
-    /// The scene's seed (its geometry).
+    /// The scene's seed (its geometry, and the pilot's choices of a human-like flight).
     pub seed: u64,
+    /// Fly a generated scene's path as a pilot would ([`human_like`]) instead of cruising
+    /// at one speed with the nose on the path.
+    pub human_like: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -78,6 +83,17 @@ impl FlightPlan {
                 let name = name.as_deref().unwrap_or(DEFAULT_SCENE);
                 let scene = Scene::by_name(name, self.seed)?;
                 let trajectory = match &self.motion {
+                    None if self.human_like => human_like(
+                        &scene.path,
+                        scene.speed,
+                        &PilotStyle::default(),
+                        self.seed,
+                        START_NS,
+                    )
+                    .map_err(|source| FlightPlanError::Path {
+                        scene: name.to_string(),
+                        source,
+                    })?,
                     None => Trajectory::along_path(&scene.path, scene.speed, 1.0, START_NS)
                         .map_err(|source| FlightPlanError::Path {
                             scene: name.to_string(),

@@ -55,6 +55,7 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
                     map: None,
                     trajectory: None,
                     motion: None,
+                    human_like: false,
                     sensor: Some(run.sensor.to_string()),
                     seed,
                 };

@@ -79,6 +79,10 @@ pub struct FlightArgs {
     /// real UAV's in ../shared/data/trajectories/ctu_*.txt.
     #[arg(long, conflicts_with = "map")]
     pub motion: Option<PathBuf>,
+    /// Fly the scene's path as a pilot would: speed changes every few seconds, hovers,
+    /// the nose looking around (the pilot's choices drawn from --seed).
+    #[arg(long, conflicts_with_all = ["map", "motion"])]
+    pub human_like: bool,
     /// mid360-tilted or narrow70 (default: the configuration's [sensor], else mid360-tilted).
     #[arg(long)]
     pub sensor: Option<String>,
@@ -103,6 +107,7 @@ impl FlightArgs {
             trajectory: self.trajectory.clone(),
             motion: self.motion.clone(),
             seed: self.seed,
+            human_like: self.human_like,
         }
     }
 

@@ -27,6 +27,9 @@ pub struct SimServiceConfig {
     pub trajectory: Option<std::path::PathBuf>,
     /// A logged flight (TUM) whose speed over time is flown along the scene's path.
     pub motion: Option<std::path::PathBuf>,
+    /// Fly the scene's path as a pilot would: speed changes, hovers, looking around
+    /// (default false: one cruise speed, the nose on the path).
+    pub human_like: bool,
 }
 
 impl Default for SimServiceConfig {
@@ -40,6 +43,7 @@ impl Default for SimServiceConfig {
             map: None,
             trajectory: None,
             motion: None,
+            human_like: false,
         }
     }
 }
@@ -59,6 +63,7 @@ pub fn run(bus: &Bus, config: SimServiceConfig, sensor: SensorModel) -> anyhow::
         trajectory: config.trajectory.clone(),
         motion: config.motion.clone(),
         seed: config.seed,
+        human_like: config.human_like,
     };
     let (scene, trajectory) = flight.load()?;
     let sim_config = SimConfig {

@@ -10,6 +10,7 @@
 //! - [`read_tum`] / [`write_tum`]: TUM trajectory files.
 
 mod encoder;
+mod human;
 mod imu;
 mod motor;
 mod profile;
@@ -18,6 +19,7 @@ mod trajectory;
 mod tum;
 
 pub use encoder::{EncoderSynth, DEFAULT_TICKS_PER_REV};
+pub use human::{human_like, PilotStyle};
 pub use imu::{ImuNoise, ImuSynth};
 pub use motor::{Motor, MotorLimits, COMMAND_QUEUE, SEGMENT_HISTORY};
 pub use profile::follow_speed_profile;

@@ -43,7 +43,7 @@ pub fn follow_speed_profile(
 }
 
 /// The point `s` metres along the polyline, and the heading of its segment.
-fn along(path: &[DVec3], lengths: &[f64], s: f64) -> (DVec3, f64) {
+pub(super) fn along(path: &[DVec3], lengths: &[f64], s: f64) -> (DVec3, f64) {
     let i = lengths
         .partition_point(|&l| l <= s)
         .clamp(1, path.len().max(2) - 1);

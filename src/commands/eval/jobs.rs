@@ -179,8 +179,9 @@ pub fn plan(
                         };
                         let seconds = selection.seconds.map_or(seconds, |s| s.min(seconds));
                         let description = format!(
-                            "{binary}\n{variant:?}\n{scene:?} scene seed {}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
+                            "{binary}\n{variant:?}\n{scene:?} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
                             settings.protocol.scene_seed,
+                            settings.protocol.motion,
                             settings.protocol.train_fraction,
                             selection.seconds,
                             settings.divergence,

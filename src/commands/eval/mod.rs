@@ -64,6 +64,9 @@ pub struct EvalArgs {
     /// Fly at most this many seconds of each part (`--quick`: 20).
     #[arg(long)]
     pub seconds: Option<f64>,
+    /// Print the flights to fly (each scene's length and the parts' durations) and stop.
+    #[arg(long)]
+    pub plan: bool,
     /// Fly each realism setting alone against the ideal simulator instead (default: the
     /// road tunnel, mpc, the Mid-360, whole flights); writes realism.md.
     #[arg(long)]
@@ -87,7 +90,11 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     };
     let (onboard, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let selection = select(&args, &settings, &onboard)?;
-    let scenes = SceneCache::load(&selection.scenes, settings.protocol.scene_seed)?;
+    let scenes = SceneCache::load(
+        &selection.scenes,
+        settings.protocol.scene_seed,
+        settings.protocol.motion == settings::Motion::HumanLike,
+    )?;
     let binary = jobs::binary_digest()?;
     let train_fraction = settings.protocol.train_fraction;
     let seconds_of = |kind: SceneKind| -> anyhow::Result<(f64, f64)> {
@@ -119,6 +126,23 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     } else {
         jobs::plan(&onboard, &settings, &selection, None, &binary, &seconds_of)?
     };
+    if args.plan {
+        println!("| scene | length m | mean speed m/s | whole s | held-out s |");
+        println!("|---|---:|---:|---:|---:|");
+        for &kind in &selection.scenes {
+            let (_, trajectory) = scenes.get(kind)?;
+            let (full, held_out) = seconds_of(kind)?;
+            println!(
+                "| {} | {:.0} | {:.2} | {full:.0} | {held_out:.0} |",
+                kind.name(),
+                trajectory.length_m(),
+                trajectory.length_m() / trajectory.duration_s(),
+            );
+        }
+        let seconds: f64 = all.iter().map(|j| j.seconds).sum();
+        println!("{} flights, {seconds:.0} flight-seconds", all.len());
+        return Ok(ExitCode::SUCCESS);
+    }
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
@@ -314,12 +338,13 @@ struct SceneCache {
 }
 
 impl SceneCache {
-    fn load(kinds: &[SceneKind], scene_seed: u64) -> anyhow::Result<Self> {
+    fn load(kinds: &[SceneKind], scene_seed: u64, human_like: bool) -> anyhow::Result<Self> {
         let mut scenes = HashMap::new();
         for kind in kinds {
             let plan = FlightPlan {
                 scene: Some(kind.name().to_string()),
                 seed: scene_seed,
+                human_like,
                 ..FlightPlan::default()
             };
             let loaded = plan

@@ -30,6 +30,8 @@ pub struct Protocol {
     pub train_fraction: f64,
     /// Rotor speed before the controller's first command, rad/s (default 8, as `aeos fly`).
     pub initial_rotor_speed: f64,
+    /// How each scene's path is flown (default human-like).
+    pub motion: Motion,
     pub scenes: Vec<String>,
     pub policies: Vec<String>,
     pub sensors: Vec<String>,
@@ -42,6 +44,7 @@ impl Default for Protocol {
             noise_seeds: vec![1, 2, 3],
             train_fraction: 0.4,
             initial_rotor_speed: 8.0,
+            motion: Motion::HumanLike,
             scenes: Vec::new(),
             policies: [
                 "fixed-slow",
@@ -56,6 +59,16 @@ impl Default for Protocol {
             sensors: ["mid360-tilted", "narrow70"].map(String::from).to_vec(),
         }
     }
+}
+
+/// How a scene's path is flown.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Motion {
+    /// One cruise speed, the nose on the path.
+    Cruise,
+    /// As a pilot flies: speed changes, hovers, looking around (`aeos_sim::motion::human_like`).
+    HumanLike,
 }
 
 /// When a flight counts as diverged: its estimate, aligned at the first pose, is at some

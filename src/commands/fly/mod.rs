@@ -103,6 +103,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
             map: args.flight.map.clone(),
             trajectory: args.flight.trajectory.clone(),
             motion: args.flight.motion.clone(),
+            human_like: args.flight.human_like,
         };
         processes::fly(setup, &args.out, &log, &bar)?;
     }

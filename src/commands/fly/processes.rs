@@ -45,6 +45,7 @@ pub struct ProcessFlight<'a> {
     pub map: Option<std::path::PathBuf>,
     pub trajectory: Option<std::path::PathBuf>,
     pub motion: Option<std::path::PathBuf>,
+    pub human_like: bool,
 }
 
 /// Writes `DIR/onboard.toml` for the flight and runs it; `log` is the recorder's output.
@@ -83,6 +84,7 @@ pub fn fly(
     let mut sim = section(&mut table, "sim")?;
     sim.insert("scene".into(), setup.scene.into());
     sim.insert("seed".into(), (setup.seed as i64).into());
+    sim.insert("human_like".into(), setup.human_like.into());
     sim.insert("duration_s".into(), setup.duration_s.into());
     sim.insert(
         "initial_rotor_speed".into(),
