@@ -10,7 +10,7 @@ use crate::import::{read_map, voxel_downsample, ImportError};
 use crate::motion::{
     follow_speed_profile, human_like, read_tum, PilotStyle, Trajectory, TrajectoryError, TumError,
 };
-use crate::scene::{Scene, SceneError};
+use crate::scene::{plan_path, PathPlanning, Scene, SceneError};
 
 /// Flights start at this sensor time, so that no time is near zero.
 pub const START_NS: u64 = 1_000_000_000_000;
@@ -18,7 +18,8 @@ pub const START_NS: u64 = 1_000_000_000_000;
 /// The scene flown when none is named.
 pub const DEFAULT_SCENE: &str = "road-tunnel";
 
-/// Where to fly. `map` with `trajectory` flies a real map; otherwise the generated `scene`
+/// Where to fly. `map` flies a real map, along `trajectory` or along a path planned through
+/// its free space; otherwise the generated `scene`
 /// (default road-tunnel), along its path or with the speed over time of `motion`.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct FlightPlan {
@@ -60,8 +61,12 @@ pub enum FlightPlanError {
     Tum(#[from] TumError),
     #[error(transparent)]
     Map(#[from] ImportError),
-    #[error("a map ({0}) needs a trajectory to fly through it")]
-    MapWithoutTrajectory(PathBuf),
+    #[error("cannot fly the path planned through {map}: {source}")]
+    PlannedPath {
+        map: PathBuf,
+        #[source]
+        source: TrajectoryError,
+    },
 }
 
 impl FlightPlan {
@@ -78,7 +83,7 @@ impl FlightPlan {
     pub fn load(&self) -> Result<(Arc<Scene>, Trajectory), FlightPlanError> {
         match (&self.scene, &self.map, &self.trajectory) {
             (_, Some(map), Some(trajectory)) => load_map_flight(map, trajectory),
-            (_, Some(map), None) => Err(FlightPlanError::MapWithoutTrajectory(map.clone())),
+            (_, Some(map), None) => load_planned_flight(map, self.seed, self.human_like),
             (name, None, _) => {
                 let name = name.as_deref().unwrap_or(DEFAULT_SCENE);
                 let scene = Scene::by_name(name, self.seed)?;
@@ -119,6 +124,43 @@ impl FlightPlan {
             }
         }
     }
+}
+
+/// Mean speed through a real map without a trajectory: 2.2 m/s, the median of the paper's
+/// scenes' speeds.
+pub const REAL_MAP_SPEED: f64 = 2.2;
+
+/// A real map with a path planned through its free space ([`plan_path`]), flown human-like
+/// or at [`REAL_MAP_SPEED`].
+fn load_planned_flight(
+    map: &Path,
+    seed: u64,
+    human_like: bool,
+) -> Result<(Arc<Scene>, Trajectory), FlightPlanError> {
+    let mut map_points = read_map(map)?;
+    map_points.points = voxel_downsample(&map_points.points, 0.1);
+    let name = map
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let path = plan_path(&name, &map_points.points, &PathPlanning::default())?;
+    let trajectory = if human_like {
+        crate::motion::human_like(
+            &path,
+            REAL_MAP_SPEED,
+            &PilotStyle::default(),
+            seed,
+            START_NS,
+        )
+    } else {
+        Trajectory::along_path(&path, REAL_MAP_SPEED, 1.0, START_NS)
+    }
+    .map_err(|source| FlightPlanError::PlannedPath {
+        map: map.to_path_buf(),
+        source,
+    })?;
+    let scene = Scene::from_point_map(&name, &map_points, path, REAL_MAP_SPEED)?;
+    Ok((Arc::new(scene), trajectory))
 }
 
 fn load_map_flight(

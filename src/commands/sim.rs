@@ -69,8 +69,9 @@ pub struct FlightArgs {
     /// A generated scene (see `aeos sim scenes`).
     #[arg(long, conflicts_with = "map")]
     pub scene: Option<String>,
-    /// A real map (PCD, PLY, LAS/LAZ) to fly through instead, with --trajectory.
-    #[arg(long, requires = "trajectory")]
+    /// A real map (PCD, PLY, LAS/LAZ) to fly through instead: along --trajectory, or
+    /// without one along a path planned through its free space.
+    #[arg(long)]
     pub map: Option<PathBuf>,
     /// A TUM trajectory (t x y z qx qy qz qw) for --map.
     #[arg(long)]
@@ -81,7 +82,7 @@ pub struct FlightArgs {
     pub motion: Option<PathBuf>,
     /// Fly the scene's path as a pilot would: speed changes every few seconds, hovers,
     /// the nose looking around (the pilot's choices drawn from --seed).
-    #[arg(long, conflicts_with_all = ["map", "motion"])]
+    #[arg(long, conflicts_with_all = ["trajectory", "motion"])]
     pub human_like: bool,
     /// mid360-tilted or narrow70 (default: the configuration's [sensor], else mid360-tilted).
     #[arg(long)]

@@ -4,6 +4,7 @@
 mod building;
 mod forest;
 pub mod mesh;
+mod planned_path;
 mod subway;
 mod tubes;
 mod tunnels;
@@ -266,3 +267,5 @@ fn truncate_path(path: &[DVec3], length: f64) -> Vec<DVec3> {
 }
 
 mod surfels;
+
+pub use planned_path::{plan_path, PathPlanning};

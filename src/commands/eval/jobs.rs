@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use aeos_controller::Policy;
 use aeos_pipeline::ClosedLoopConfig;
 use aeos_sim::scene::SceneKind;
+use aeos_sim::FlightPlan;
 use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
@@ -14,13 +15,67 @@ use super::flight::{FlightMetrics, Part};
 use super::settings::EvalSettings;
 use crate::onboard_config::OnboardConfig;
 
+/// A scene of the evaluation: generated from the scene seed, or a real map with a path
+/// planned through it.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SceneRef {
+    Generated(SceneKind),
+    Map(PathBuf),
+}
+
+impl SceneRef {
+    /// The kind's name, or the map's file stem.
+    pub fn name(&self) -> String {
+        match self {
+            SceneRef::Generated(kind) => kind.name().to_string(),
+            SceneRef::Map(path) => path.file_stem().map_or_else(
+                || path.display().to_string(),
+                |s| s.to_string_lossy().to_string(),
+            ),
+        }
+    }
+
+    pub fn is_map(&self) -> bool {
+        matches!(self, SceneRef::Map(_))
+    }
+
+    pub fn plan(&self, scene_seed: u64, human_like: bool) -> FlightPlan {
+        match self {
+            SceneRef::Generated(kind) => FlightPlan {
+                scene: Some(kind.name().to_string()),
+                seed: scene_seed,
+                human_like,
+                ..FlightPlan::default()
+            },
+            SceneRef::Map(path) => FlightPlan {
+                map: Some(path.clone()),
+                seed: scene_seed,
+                human_like,
+                ..FlightPlan::default()
+            },
+        }
+    }
+
+    /// What the flight depends on: the kind, or the map file's SHA-1.
+    fn identity(&self) -> anyhow::Result<String> {
+        match self {
+            SceneRef::Generated(kind) => Ok(format!("{kind:?}")),
+            SceneRef::Map(path) => {
+                let bytes = std::fs::read(path)
+                    .with_context(|| format!("cannot read the map {}", path.display()))?;
+                Ok(format!("map {}", sha1_smol::Sha1::from(bytes).digest()))
+            }
+        }
+    }
+}
+
 /// One flight of the evaluation.
 #[derive(Debug, Clone)]
 pub struct Job {
     /// The realism variant of a realism-effect run (`None` in the evaluation proper).
     pub variant: Option<String>,
     pub sensor: String,
-    pub scene: SceneKind,
+    pub scene: SceneRef,
     pub policy: Policy,
     pub noise_seed: u64,
     pub part: Part,
@@ -66,7 +121,7 @@ impl CachedFlight {
             key: job.key.clone(),
             variant: job.variant.clone(),
             sensor: job.sensor.clone(),
-            scene: job.scene.name().to_string(),
+            scene: job.scene.name(),
             policy: job.policy.name().to_string(),
             noise_seed: job.noise_seed,
             part: job.part,
@@ -138,7 +193,7 @@ pub fn binary_digest() -> anyhow::Result<String> {
 /// What a run was asked for, after the command line has narrowed the settings.
 pub struct Selection {
     pub sensors: Vec<String>,
-    pub scenes: Vec<SceneKind>,
+    pub scenes: Vec<SceneRef>,
     pub policies: Vec<Policy>,
     pub seeds: Vec<u64>,
     pub parts: Vec<Part>,
@@ -154,14 +209,15 @@ pub fn plan(
     selection: &Selection,
     variant: Option<&str>,
     binary: &str,
-    scene_seconds: &dyn Fn(SceneKind) -> anyhow::Result<(f64, f64)>,
+    scene_seconds: &dyn Fn(&SceneRef) -> anyhow::Result<(f64, f64)>,
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
     for sensor_name in &selection.sensors {
         let sensor = aeos_types::SensorModel::preset(sensor_name)
             .with_context(|| format!("sensor {sensor_name:?}"))?;
-        for &scene in &selection.scenes {
+        for scene in &selection.scenes {
             let (full_s, held_out_s) = scene_seconds(scene)?;
+            let identity = scene.identity()?;
             for &policy in &selection.policies {
                 let mut config = crate::commands::fly::closed_loop_config(
                     onboard,
@@ -179,7 +235,7 @@ pub fn plan(
                         };
                         let seconds = selection.seconds.map_or(seconds, |s| s.min(seconds));
                         let description = format!(
-                            "{binary}\n{variant:?}\n{scene:?} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
+                            "{binary}\n{variant:?}\n{identity} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
                             settings.protocol.scene_seed,
                             settings.protocol.motion,
                             settings.protocol.train_fraction,
@@ -189,7 +245,7 @@ pub fn plan(
                         jobs.push(Job {
                             variant: variant.map(str::to_string),
                             sensor: sensor_name.clone(),
-                            scene,
+                            scene: scene.clone(),
                             policy,
                             noise_seed,
                             part,

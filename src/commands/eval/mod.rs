@@ -19,14 +19,13 @@ use std::sync::{Arc, Mutex};
 
 use aeos_controller::Policy;
 use aeos_sim::motion::Trajectory;
-use aeos_sim::scene::{Scene, SceneKind};
-use aeos_sim::FlightPlan;
+use aeos_sim::scene::Scene;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 
 pub use flight::Part;
-use jobs::{CachedFlight, Job, Selection};
+use jobs::{CachedFlight, Job, SceneRef, Selection};
 use settings::EvalSettings;
 use timing::Timing;
 
@@ -46,6 +45,10 @@ pub struct EvalArgs {
     /// Scenes, comma-separated (default: those of the settings, or all eight).
     #[arg(long, value_delimiter = ',')]
     pub scenes: Vec<String>,
+    /// Real maps (PCD, PLY, LAS/LAZ), comma-separated, each flown along a path planned
+    /// through it (default: those of the settings; `none` for none).
+    #[arg(long, value_delimiter = ',')]
+    pub maps: Vec<PathBuf>,
     /// Policies, comma-separated (default: those of the settings).
     #[arg(long, value_delimiter = ',')]
     pub policies: Vec<String>,
@@ -97,8 +100,8 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     )?;
     let binary = jobs::binary_digest()?;
     let train_fraction = settings.protocol.train_fraction;
-    let seconds_of = |kind: SceneKind| -> anyhow::Result<(f64, f64)> {
-        let (_, trajectory) = scenes.get(kind)?;
+    let seconds_of = |scene: &SceneRef| -> anyhow::Result<(f64, f64)> {
+        let (_, trajectory) = scenes.get(scene)?;
         let held_out_start = flight::time_at_length_fraction(&trajectory, train_fraction);
         Ok((
             trajectory.duration_s(),
@@ -129,12 +132,12 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     if args.plan {
         println!("| scene | length m | mean speed m/s | whole s | held-out s |");
         println!("|---|---:|---:|---:|---:|");
-        for &kind in &selection.scenes {
-            let (_, trajectory) = scenes.get(kind)?;
-            let (full, held_out) = seconds_of(kind)?;
+        for scene in &selection.scenes {
+            let (_, trajectory) = scenes.get(scene)?;
+            let (full, held_out) = seconds_of(scene)?;
             println!(
                 "| {} | {:.0} | {:.2} | {full:.0} | {held_out:.0} |",
-                kind.name(),
+                scene.name(),
                 trajectory.length_m(),
                 trajectory.length_m() / trajectory.duration_s(),
             );
@@ -280,7 +283,30 @@ fn select(
     if args.quick && args.scenes.is_empty() {
         scene_names = vec!["road-tunnel".into(), "forest".into()];
     }
-    let scenes = crate::commands::sim::scene_kinds(&scene_names).context("--scenes")?;
+    let mut scenes: Vec<SceneRef> = crate::commands::sim::scene_kinds(&scene_names)
+        .context("--scenes")?
+        .into_iter()
+        .map(SceneRef::Generated)
+        .collect();
+    let maps: Vec<PathBuf> = if args.realism_effect || args.quick {
+        args.maps.clone()
+    } else if args.maps.is_empty() {
+        p.real_maps.clone()
+    } else {
+        args.maps.clone()
+    };
+    for map in maps.iter().filter(|m| m.as_os_str() != "none") {
+        if map.exists() {
+            scenes.push(SceneRef::Map(map.clone()));
+        } else if args.maps.is_empty() {
+            tracing::warn!(
+                "real map {} not found (../shared/data absent?): its table is left out",
+                map.display()
+            );
+        } else {
+            anyhow::bail!("--maps: {}: no such file", map.display());
+        }
+    }
     let policy_names = if args.realism_effect {
         effect(&args.policies, "mpc")
     } else {
@@ -334,32 +360,27 @@ fn select(
 
 /// Each scene built once from the scene seed and shared by its flights.
 struct SceneCache {
-    scenes: HashMap<&'static str, (Arc<Scene>, Trajectory)>,
+    scenes: HashMap<String, (Arc<Scene>, Trajectory)>,
 }
 
 impl SceneCache {
-    fn load(kinds: &[SceneKind], scene_seed: u64, human_like: bool) -> anyhow::Result<Self> {
+    fn load(refs: &[SceneRef], scene_seed: u64, human_like: bool) -> anyhow::Result<Self> {
         let mut scenes = HashMap::new();
-        for kind in kinds {
-            let plan = FlightPlan {
-                scene: Some(kind.name().to_string()),
-                seed: scene_seed,
-                human_like,
-                ..FlightPlan::default()
-            };
-            let loaded = plan
+        for scene in refs {
+            let loaded = scene
+                .plan(scene_seed, human_like)
                 .load()
-                .with_context(|| format!("scene {} (seed {scene_seed})", kind.name()))?;
-            scenes.insert(kind.name(), loaded);
+                .with_context(|| format!("scene {} (seed {scene_seed})", scene.name()))?;
+            scenes.insert(scene.name(), loaded);
         }
         Ok(Self { scenes })
     }
 
-    fn get(&self, kind: SceneKind) -> anyhow::Result<(Arc<Scene>, Trajectory)> {
+    fn get(&self, scene: &SceneRef) -> anyhow::Result<(Arc<Scene>, Trajectory)> {
         self.scenes
-            .get(kind.name())
+            .get(&scene.name())
             .cloned()
-            .with_context(|| format!("scene {} was not loaded", kind.name()))
+            .with_context(|| format!("scene {} was not loaded", scene.name()))
     }
 }
 
@@ -444,7 +465,7 @@ fn fly_one(
     timing: &Timing,
     progress: &dyn Fn(f64),
 ) -> anyhow::Result<CachedFlight> {
-    let (scene, trajectory) = scenes.get(job.scene)?;
+    let (scene, trajectory) = scenes.get(&job.scene)?;
     let setup = flight::FlightSetup {
         scene,
         trajectory,

@@ -49,7 +49,6 @@ pub fn write(out: &Path, flights: &[CachedFlight], context: &RunContext<'_>) -> 
 fn markdown(flights: &[CachedFlight], context: &RunContext<'_>) -> String {
     let s = context.selection;
     let p = &context.settings.protocol;
-    let scenes: Vec<String> = s.scenes.iter().map(|k| k.name().to_string()).collect();
     let seeds: Vec<String> = s.seeds.iter().map(u64::to_string).collect();
     let mut md = String::new();
     let _ = writeln!(md, "# Evaluation\n");
@@ -75,29 +74,31 @@ fn markdown(flights: &[CachedFlight], context: &RunContext<'_>) -> String {
         context.settings.divergence.error_m,
         context.settings.divergence.error_fraction * 100.0
     );
-    for sensor in &s.sensors {
-        for &part in &s.parts {
-            let mine: Vec<&CachedFlight> = flights
-                .iter()
-                .filter(|f| &f.sensor == sensor && f.part == part)
-                .collect();
-            if mine.is_empty() {
-                continue;
+    let generated: Vec<String> = s
+        .scenes
+        .iter()
+        .filter(|k| !k.is_map())
+        .map(|k| k.name())
+        .collect();
+    let maps: Vec<String> = s
+        .scenes
+        .iter()
+        .filter(|k| k.is_map())
+        .map(|k| k.name())
+        .collect();
+    for (group, scenes) in [("", &generated), (", real maps", &maps)] {
+        for sensor in &s.sensors {
+            for &part in &s.parts {
+                let mine: Vec<&CachedFlight> = flights
+                    .iter()
+                    .filter(|f| &f.sensor == sensor && f.part == part && scenes.contains(&f.scene))
+                    .collect();
+                if mine.is_empty() {
+                    continue;
+                }
+                let _ = writeln!(md, "## {sensor}{group}, {}\n", tables::part_title(part));
+                section(&mut md, &mine, scenes, &s.seeds);
             }
-            let _ = writeln!(md, "## {sensor}, {}\n", tables::part_title(part));
-            for metric in &METRICS {
-                let _ = writeln!(md, "### {} ({})\n", metric.title, metric.unit);
-                tables::table(&mut md, &mine, &scenes, metric);
-                md.push('\n');
-            }
-            let (separated, compared, lines) = tables::discrimination(&mine, &scenes);
-            let _ = writeln!(
-                md,
-                "### Discrimination\n\nScenes where the best and worst policy differ by more than twice the larger seed spread (SE(3) APE; only scenes with two or more seeds in every cell count): **{separated} of {compared}**.\n\n{lines}"
-            );
-            let _ = writeln!(md, "### Per seed (SE(3) APE, m)\n");
-            tables::per_seed(&mut md, &mine, &scenes, &s.seeds);
-            md.push('\n');
         }
     }
     if !context.timing.is_empty() {
@@ -126,6 +127,23 @@ fn markdown(flights: &[CachedFlight], context: &RunContext<'_>) -> String {
         md.push('\n');
     }
     md
+}
+
+/// The tables of one sensor and part over `scenes`.
+fn section(md: &mut String, flights: &[&CachedFlight], scenes: &[String], seeds: &[u64]) {
+    for metric in &METRICS {
+        let _ = writeln!(md, "### {} ({})\n", metric.title, metric.unit);
+        tables::table(md, flights, scenes, metric);
+        md.push('\n');
+    }
+    let (separated, compared, lines) = tables::discrimination(flights, scenes);
+    let _ = writeln!(
+        md,
+        "### Discrimination\n\nScenes where the best and worst policy differ by more than twice the larger seed spread (SE(3) APE; only scenes with two or more seeds in every cell count): **{separated} of {compared}**.\n\n{lines}"
+    );
+    let _ = writeln!(md, "### Per seed (SE(3) APE, m)\n");
+    tables::per_seed(md, flights, scenes, seeds);
+    md.push('\n');
 }
 
 /// `trajectory.png` of one flight, with the fly command's picture.
@@ -168,8 +186,7 @@ pub fn trajectory_plot(
 /// Per (sensor, part, scene, seed): `rotor-<scene>-seed<k>.png` beside the flights, from
 /// the `rotor.csv` of each policy flown. Missing series are skipped with a warning.
 pub fn rotor_figures(out: &Path, all: &[Job]) {
-    let mut groups: BTreeMap<(String, &'static str, &'static str, u64), Vec<&Job>> =
-        BTreeMap::new();
+    let mut groups: BTreeMap<(String, &'static str, String, u64), Vec<&Job>> = BTreeMap::new();
     for job in all {
         groups
             .entry((
@@ -198,7 +215,7 @@ pub fn rotor_figures(out: &Path, all: &[Job]) {
         if series.is_empty() {
             continue;
         }
-        let dir = out.join("flights").join(&sensor).join(part).join(scene);
+        let dir = out.join("flights").join(&sensor).join(part).join(&scene);
         let path = dir.join(format!("rotor-seed{seed}.png"));
         let title = format!("Rotor by policy: {scene}, sensor {sensor}, {part}, noise seed {seed}");
         if let Err(e) = rotor_figure::draw(&title, &series, &path) {

@@ -33,6 +33,8 @@ pub struct Protocol {
     /// How each scene's path is flown (default human-like).
     pub motion: Motion,
     pub scenes: Vec<String>,
+    /// Real maps flown along paths planned through them, reported in a table of their own.
+    pub real_maps: Vec<std::path::PathBuf>,
     pub policies: Vec<String>,
     pub sensors: Vec<String>,
 }
@@ -46,6 +48,7 @@ impl Default for Protocol {
             initial_rotor_speed: 8.0,
             motion: Motion::HumanLike,
             scenes: Vec::new(),
+            real_maps: Vec::new(),
             policies: [
                 "fixed-slow",
                 "fixed-fast",
