@@ -17,9 +17,11 @@ mod message;
 mod motion;
 mod odometry;
 mod panorama;
+mod ports;
 mod scan;
 mod sensor;
 mod sensor_model;
+mod single_output;
 mod stage_core;
 mod status;
 mod trace;
@@ -32,13 +34,15 @@ pub use message::{Message, MessageKind, ALL_TOPICS};
 pub use motion::{Encoder, Imu};
 pub use odometry::{GroundTruth, Odometry, RegisteredScan, WorldPoint};
 pub use panorama::Panorama;
+pub use ports::{InPlace, Inbox, InputErrors, Outbox, Topics};
 pub use scan::{scan_flags, LidarScan, ScanPoint};
 pub use sensor::{AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint};
 pub use sensor_model::{
     FieldOfView, Mounting, ScanPattern, SensorModel, SensorModelError, SensorSettings,
     SENSOR_PRESETS,
 };
-pub use stage_core::{Accepts, StageCore};
+pub use single_output::SideInputSet;
+pub use stage_core::{Accepts, Inboxes, Outboxes, PipelineStage, StageCore};
 pub use status::{ServiceName32, ServiceStatus};
 pub use trace::{Stage, Trace, STAGE_COUNT};
 

@@ -85,6 +85,7 @@ impl StageCore for ControllerStage {
     const NAME: &'static str = "controller";
     type Input = UncertaintyProfile;
     type Output = MotorCommand;
+    type SideInputs = (Encoder, Odometry, Panorama);
     type Error = ControllerStageError;
 
     /// The command from the newest inputs; its trace follows the profile, which carries

@@ -38,6 +38,7 @@ impl StageCore for PanoramaStage {
     const NAME: &'static str = "panorama";
     type Input = Odometry;
     type Output = Panorama;
+    type SideInputs = (RegisteredScan,);
     type Error = PanoramaError;
 
     /// The panorama seen from the odometry's pose (the registered scans accepted before).

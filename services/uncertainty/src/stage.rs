@@ -43,6 +43,7 @@ impl StageCore for UncertaintyStage {
     const NAME: &'static str = "uncertainty";
     type Input = Panorama;
     type Output = UncertaintyProfile;
+    type SideInputs = (Encoder,);
     type Error = UncertaintyError;
 
     fn step(
