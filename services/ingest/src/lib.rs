@@ -5,16 +5,20 @@
 //! packets to one filtered [`LidarScan`](aeos_types::LidarScan) per scan period with each
 //! point's time offset and rotor angle ([`assembler`]). [`Ingest`] ties them together; it
 //! allocates only when it is created and writes into caller-provided buffers, so the
-//! process shell can let it write straight into shared memory.
+//! process can let it write straight into shared memory. [`IngestStage`] is the pipeline
+//! stage around it, and [`encoder_watch`] how far a process takes packets ahead of the
+//! encoder.
 
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
 
 pub mod assembler;
 pub mod config;
+pub mod encoder_watch;
 pub mod error;
 pub mod imu;
 pub mod ingest;
 pub mod rotor;
+pub mod stage;
 
 #[cfg(test)]
 mod test_support;
@@ -22,3 +26,4 @@ mod test_support;
 pub use config::IngestConfig;
 pub use error::IngestError;
 pub use ingest::Ingest;
+pub use stage::IngestStage;
