@@ -5,8 +5,10 @@ use aeos_bus::{Bus, BusConfig};
 use clap::{Args, ValueEnum};
 
 use aeos_controller::ControllerStage;
+use aeos_ingest::IngestStage;
+use aeos_lio::LioStage;
 use aeos_panorama::PanoramaStage;
-use aeos_types::{Encoder, Odometry, Panorama, RegisteredScan};
+use aeos_types::MonotonicClock;
 use aeos_uncertainty::{SensorFov, UncertaintyStage};
 
 use crate::onboard_config::OnboardConfig;
@@ -41,29 +43,23 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
     let (config, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let bus = Bus::open(BusConfig::from_env(), service_node_name(args.name))?;
     match args.name {
-        ServiceName::Ingest => crate::services::ingest::run(&bus, config.ingest)?,
+        ServiceName::Ingest => run_stage(&bus, IngestStage::new(config.ingest, &MonotonicClock)?)?,
         ServiceName::Lio => {
             if config.supervisor.pin_lio_threads {
                 pin_lio_threads();
             }
             let sensor = config.sensor_model()?;
-            crate::services::lio::run(&bus, config.lio.to_config(&sensor)?)?
+            run_stage(&bus, LioStage::new(config.lio.to_config(&sensor)?))?
         }
-        ServiceName::Panorama => run_stage::<PanoramaStage, (RegisteredScan,)>(
-            &bus,
-            PanoramaStage::new(config.panorama)?,
-        )?,
+        ServiceName::Panorama => run_stage(&bus, PanoramaStage::new(config.panorama)?)?,
         ServiceName::Uncertainty => {
             let fov = SensorFov::of(&config.sensor_model()?);
-            run_stage::<UncertaintyStage, (Encoder,)>(
-                &bus,
-                UncertaintyStage::new(fov, config.uncertainty)?,
-            )?
+            run_stage(&bus, UncertaintyStage::new(fov, config.uncertainty)?)?
         }
         ServiceName::Controller => {
             let stage = ControllerStage::new(config.controller)?;
             tracing::info!(policy = %stage.controller().config().policy, "controller: configured");
-            run_stage::<ControllerStage, (Encoder, Odometry, Panorama)>(&bus, stage)?
+            run_stage(&bus, stage)?
         }
         ServiceName::Sim => {
             let sensor = config.sensor_model()?;

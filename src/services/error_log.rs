@@ -1,3 +1,5 @@
+use aeos_types::InputErrors;
+
 /// Logs bad-input errors without flooding: the first few in full, then every 1000th.
 #[derive(Debug, Default)]
 pub struct ErrorLog {
@@ -7,14 +9,16 @@ pub struct ErrorLog {
 impl ErrorLog {
     const SHOWN: u64 = 10;
 
-    pub fn report(&mut self, what: &str, error: &dyn std::fmt::Display) {
-        self.count += 1;
-        if self.count <= Self::SHOWN || self.count.is_multiple_of(1000) {
-            tracing::warn!("{what}: {error} (bad input #{}; skipped)", self.count);
-        }
-    }
-
     pub fn count(&self) -> u64 {
         self.count
+    }
+}
+
+impl InputErrors for ErrorLog {
+    fn report(&mut self, topic: &str, error: &dyn std::fmt::Display) {
+        self.count += 1;
+        if self.count <= Self::SHOWN || self.count.is_multiple_of(1000) {
+            tracing::warn!("{topic}: {error} (bad input #{}; skipped)", self.count);
+        }
     }
 }

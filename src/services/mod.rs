@@ -1,11 +1,13 @@
-//! Process shells. A stage with one input and one output is a line in `aeos service`'s
-//! table for the generic [`runner`]; ingest (three inputs, scans held back for encoder
-//! coverage), LIO (two outputs, the map grown after they are sent) and the simulator (a
-//! source on a schedule) keep shells of their own.
+//! Process shells. Every stage (ingest, LIO, panorama, uncertainty, controller) is an
+//! `aeos_types::PipelineStage` implemented beside its core, and a line in `aeos service`'s
+//! table for the one generic [`runner`], which puts the stage's inboxes and outboxes on the
+//! bus ([`bus_ports`]). A stage's turn decides the order in which it takes its inputs (LIO
+//! drains the IMU before each scan; ingest takes packets only so far ahead of the encoder)
+//! and what it does after its outputs are sent (LIO grows its map). Only the simulator (a
+//! source on a schedule) keeps a shell of its own.
 
+pub mod bus_ports;
 pub mod error_log;
-pub mod ingest;
-pub mod lio;
 pub mod runner;
 pub mod sim;
 
