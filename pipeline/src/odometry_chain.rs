@@ -1,11 +1,13 @@
-//! Raw sensor messages -> ingest -> LIO -> `lio/odometry` and `lio/registered` messages.
+//! Raw sensor messages -> ingest -> LIO -> `lio/odometry` and `lio/registered` messages: the
+//! ingest and LIO stages the services run, in lockstep, each scan ingest sends going
+//! straight into LIO.
 
-use aeos_ingest::{Ingest, IngestConfig, IngestError};
+use aeos_ingest::{IngestConfig, IngestError, IngestStage};
 use aeos_lio::odometry::{Lio, LioConfig, LioError, LioEstimate};
-use aeos_lio::wire::{write_odometry, write_registered};
+use aeos_lio::LioStage;
 use aeos_types::{
-    Clock, Encoder, Imu, LidarPacket, LidarScan, Odometry, RawEncoder, RawImu, RegisteredScan,
-    Stage, Trace,
+    Clock, Encoder, Imu, InPlace, LidarPacket, LidarScan, NoClock, Odometry, Outbox, RawEncoder,
+    RawImu, RegisteredScan,
 };
 
 #[derive(Debug, thiserror::Error)]
@@ -25,29 +27,25 @@ pub struct OdometryOutput<'a> {
 /// Ingest and LIO in lockstep, writing the messages the two services publish (traces
 /// derived the same way; the stages' wall-clock stamps are left 0).
 pub struct OdometryChain {
-    ingest: Ingest,
-    lio: Lio,
+    ingest: IngestStage,
+    lio: LioStage,
     imu: Imu,
     encoder: Encoder,
     scan: Box<LidarScan>,
     odometry: Box<Odometry>,
     registered: Box<RegisteredScan>,
-    estimate: Option<LioEstimate>,
-    emitted: u64,
 }
 
 impl OdometryChain {
     pub fn new(ingest: IngestConfig, lio: LioConfig) -> Result<Self, ChainError> {
         Ok(Self {
-            ingest: Ingest::new(ingest)?,
-            lio: Lio::new(lio),
+            ingest: IngestStage::new(ingest, &NoClock)?,
+            lio: LioStage::new(lio),
             imu: bytemuck::Zeroable::zeroed(),
             encoder: bytemuck::Zeroable::zeroed(),
             scan: bytemuck::zeroed_box(),
             odometry: bytemuck::zeroed_box(),
             registered: bytemuck::zeroed_box(),
-            estimate: None,
-            emitted: 0,
         })
     }
 
@@ -62,19 +60,21 @@ impl OdometryChain {
     }
 
     pub fn lio(&self) -> &Lio {
-        &self.lio
+        self.lio.lio()
     }
 
     /// The normalised sample, as the ingest service publishes it on `imu`.
     pub fn push_raw_imu(&mut self, raw: &RawImu) -> Result<&Imu, ChainError> {
-        self.ingest.push_imu(raw, &mut self.imu)?;
-        self.lio.push_imu(&self.imu)?;
+        self.ingest
+            .take_imu(raw, &mut InPlace(&mut self.imu), &NoClock)?;
+        self.lio.take_imu(&self.imu)?;
         Ok(&self.imu)
     }
 
     /// The normalised sample, as the ingest service publishes it on `encoder`.
     pub fn push_raw_encoder(&mut self, raw: &RawEncoder) -> Result<&Encoder, ChainError> {
-        self.ingest.push_encoder(raw, &mut self.encoder)?;
+        self.ingest
+            .take_encoder(raw, &mut InPlace(&mut self.encoder), &NoClock)?;
         Ok(&self.encoder)
     }
 
@@ -88,49 +88,58 @@ impl OdometryChain {
         on_scan: impl FnMut(OdometryOutput<'_>),
     ) -> Result<(), ChainError> {
         self.ingest.push_packet(packet)?;
-        self.take_scans(clock, on_scan);
+        let mut to_lio = ScansToLio {
+            lio: &mut self.lio,
+            scan: &mut self.scan,
+            odometry: &mut self.odometry,
+            registered: &mut self.registered,
+            clock,
+            on_scan,
+        };
+        self.ingest.send_ready_scans(&mut to_lio, clock);
         Ok(())
     }
 
     /// The end of the flight: scans still waiting for encoder coverage go out.
     pub fn finish(&mut self, clock: &dyn Clock, on_scan: impl FnMut(OdometryOutput<'_>)) {
-        self.ingest.finish();
-        self.take_scans(clock, on_scan);
+        let mut to_lio = ScansToLio {
+            lio: &mut self.lio,
+            scan: &mut self.scan,
+            odometry: &mut self.odometry,
+            registered: &mut self.registered,
+            clock,
+            on_scan,
+        };
+        self.ingest.end_of_stream(&mut to_lio, clock);
     }
+}
 
-    fn take_scans(&mut self, clock: &dyn Clock, mut on_scan: impl FnMut(OdometryOutput<'_>)) {
-        while self.ingest.take_scan(&mut self.scan) {
-            let ingest_done = clock.now_ns();
-            if ingest_done != 0 {
-                self.scan.trace.stamp(Stage::Ingest, ingest_done);
-            }
-            match self.lio.process_scan(&self.scan) {
-                Ok(estimate) => {
-                    write_registered(
-                        estimate.time_ns,
-                        self.lio.registered_points(),
-                        &mut self.registered,
-                    );
-                    self.registered.trace = Trace::derived(&self.scan.trace, self.emitted);
-                    write_odometry(&estimate, &mut self.odometry);
-                    self.odometry.trace = Trace::derived(&self.scan.trace, self.emitted);
-                    self.emitted += 1;
-                    let lio_done = clock.now_ns();
-                    if lio_done != 0 {
-                        self.registered.trace.stamp(Stage::Lio, lio_done);
-                        self.odometry.trace.stamp(Stage::Lio, lio_done);
-                    }
-                    let estimate = &*self.estimate.insert(estimate);
-                    on_scan(OdometryOutput {
-                        scan: &self.scan,
-                        result: Ok((estimate, &self.odometry, &self.registered)),
-                    });
-                }
-                Err(e) => on_scan(OdometryOutput {
-                    scan: &self.scan,
-                    result: Err(e),
-                }),
-            }
+/// Ingest's `lidar/scan` outbox in lockstep: each scan written goes through LIO at once,
+/// and the scan with what LIO gave to `on_scan`.
+struct ScansToLio<'a, F> {
+    lio: &'a mut LioStage,
+    scan: &'a mut LidarScan,
+    odometry: &'a mut Odometry,
+    registered: &'a mut RegisteredScan,
+    clock: &'a dyn Clock,
+    on_scan: F,
+}
+
+impl<F: FnMut(OdometryOutput<'_>)> Outbox<LidarScan> for ScansToLio<'_, F> {
+    fn send_with(&mut self, write: &mut dyn FnMut(&mut LidarScan) -> bool) -> bool {
+        if !InPlace(&mut *self.scan).send_with(write) {
+            return false;
         }
+        let result = self.lio.take_scan(
+            self.scan,
+            &mut InPlace(&mut *self.registered),
+            &mut InPlace(&mut *self.odometry),
+            self.clock,
+        );
+        (self.on_scan)(OdometryOutput {
+            scan: self.scan,
+            result: result.map(|estimate| (estimate, &*self.odometry, &*self.registered)),
+        });
+        true
     }
 }
