@@ -49,3 +49,35 @@ impl EncoderWatch {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const MS: u64 = 1_000_000;
+    const PERIOD: u64 = 100 * MS;
+
+    #[test]
+    fn packets_wait_for_an_encoder_once_heard_until_it_falls_silent() {
+        let mut watch = EncoderWatch::new(0);
+        assert_eq!(watch.packet_limit_ns(0, PERIOD), u64::MAX, "never heard");
+        watch.sample(7 * MS);
+        watch.heard(10 * MS);
+        assert_eq!(watch.packet_limit_ns(10 * MS, PERIOD), 7 * MS + PERIOD);
+        let silence = ENCODER_SILENCE.as_nanos() as u64;
+        assert!(!watch.silent(10 * MS + silence));
+        assert!(watch.silent(10 * MS + silence + 1));
+        assert_eq!(
+            watch.packet_limit_ns(10 * MS + silence + 1, PERIOD),
+            u64::MAX
+        );
+    }
+
+    #[test]
+    fn silence_counts_from_the_start_before_any_sample() {
+        let watch = EncoderWatch::new(5 * MS);
+        let silence = ENCODER_SILENCE.as_nanos() as u64;
+        assert!(!watch.silent(5 * MS + silence));
+        assert!(watch.silent(5 * MS + silence + 1));
+    }
+}
