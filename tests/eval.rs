@@ -12,12 +12,15 @@ use common::*;
 
 const TIMEOUT: Duration = Duration::from_secs(300);
 
-/// One short flight: road tunnel, fixed-fast, Mid-360, noise seed 1, 4 s of `part`.
+/// One short flight: road tunnel (no real map), fixed-fast, Mid-360, noise seed 1, 4 s of
+/// `part`.
 fn eval(domain: &Domain, out: &Path, part: &str, extra: &[&str]) -> (i32, String, String) {
     let mut args = vec![
         "eval",
         "--scenes",
         "road-tunnel",
+        "--maps",
+        "none",
         "--policies",
         "fixed-fast",
         "--sensors",

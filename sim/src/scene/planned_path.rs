@@ -12,12 +12,14 @@ use glam::DVec3;
 use super::SceneError;
 
 /// How a path is planned. Defaults: 1 m columns, 2.5 m above the ground, 1.5 m clear of
-/// every map point.
+/// every map point, and columns without a point up to 3 m from ground given the lowest
+/// ground around them (a scan's ground is sparse far from the scanner).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PathPlanning {
     pub cell_m: f64,
     pub height_m: f64,
     pub clearance_m: f64,
+    pub fill_holes_m: f64,
 }
 
 impl Default for PathPlanning {
@@ -26,6 +28,7 @@ impl Default for PathPlanning {
             cell_m: 1.0,
             height_m: 2.5,
             clearance_m: 1.5,
+            fill_holes_m: 3.0,
         }
     }
 }
@@ -97,6 +100,7 @@ pub fn plan_path(
         let i = grid.index(x, y);
         grid.ground[i] = Some(grid.ground[i].map_or(p.z, |g: f64| g.min(p.z)));
     }
+    fill_ground_holes(&mut grid, planning.fill_holes_m);
     for i in 0..nx * ny {
         grid.free[i] = grid.ground[i].is_some();
     }
@@ -141,6 +145,34 @@ pub fn plan_path(
     }
     let corners = shortcut(&grid, &cells);
     Ok(resample(&grid, &corners, planning.height_m))
+}
+
+/// Gives each column without ground the lowest ground of its neighbours, one ring of
+/// columns per pass, out to `reach_m`.
+fn fill_ground_holes(grid: &mut Grid, reach_m: f64) {
+    let passes = (reach_m / grid.cell).round() as usize;
+    for _ in 0..passes {
+        let before = grid.ground.clone();
+        for y in 0..grid.ny {
+            for x in 0..grid.nx {
+                let i = grid.index(x, y);
+                if before[i].is_some() {
+                    continue;
+                }
+                let mut lowest: Option<f64> = None;
+                for (dx, dy) in [(-1, 0), (1, 0), (0, -1), (0, 1)] {
+                    let (a, b) = (x as isize + dx, y as isize + dy);
+                    if a < 0 || b < 0 || a >= grid.nx as isize || b >= grid.ny as isize {
+                        continue;
+                    }
+                    if let Some(g) = before[grid.index(a as usize, b as usize)] {
+                        lowest = Some(lowest.map_or(g, |l: f64| l.min(g)));
+                    }
+                }
+                grid.ground[i] = lowest;
+            }
+        }
+    }
 }
 
 fn neighbours(grid: &Grid, i: usize) -> impl Iterator<Item = usize> + '_ {

@@ -54,6 +54,10 @@ pub struct FlightMetrics {
     /// When the divergence rule first held, s after the flight's start.
     pub diverged_at_s: Option<f64>,
     pub mean_abs_rotor_speed_rad_s: f64,
+    /// Points in the LIO's map: the most at any time, and at the end (the map is bounded,
+    /// so neither grows with the length flown).
+    pub map_points_max: usize,
+    pub map_points_end: usize,
     /// Wall time of the flight and its flight-seconds per wall-second.
     pub wall_s: f64,
 }
@@ -179,6 +183,7 @@ pub fn fly(
     };
     let mut command: Option<f64> = None;
     let (mut scans, mut scans_failed) = (0u64, 0u64);
+    let mut map_points_max = 0;
     while closed_loop.time_ns() < end_ns {
         let period = std::time::Instant::now();
         let Some(out) = closed_loop.step(command, &MonotonicClock, &mut recorder)? else {
@@ -188,9 +193,12 @@ pub fn fly(
         command = out.command.or(command);
         scans += u64::from(out.scans_estimated + out.scans_failed);
         scans_failed += u64::from(out.scans_failed);
+        map_points_max = map_points_max.max(closed_loop.odometry().lio().map().point_count());
         progress(0.1);
     }
-    let metrics = measure(&mut track, scans, scans_failed, divergence, wall.elapsed());
+    let mut metrics = measure(&mut track, scans, scans_failed, divergence, wall.elapsed());
+    metrics.map_points_max = map_points_max;
+    metrics.map_points_end = closed_loop.odometry().lio().map().point_count();
     Ok((metrics, track))
 }
 
@@ -250,6 +258,8 @@ fn measure(
         diverged: diverged_at_s.is_some() || track.estimate.is_empty(),
         diverged_at_s,
         mean_abs_rotor_speed_rad_s: speeds.iter().sum::<f64>() / speeds.len().max(1) as f64,
+        map_points_max: 0,
+        map_points_end: 0,
         wall_s: wall.as_secs_f64(),
     }
 }

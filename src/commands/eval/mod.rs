@@ -42,7 +42,8 @@ pub struct EvalArgs {
     /// Sensors, comma-separated (default: those of the settings).
     #[arg(long, value_delimiter = ',')]
     pub sensors: Vec<String>,
-    /// Scenes, comma-separated (default: those of the settings, or all eight).
+    /// Scenes, comma-separated (default: those of the settings, or all eight; `none` for
+    /// only the real maps).
     #[arg(long, value_delimiter = ',')]
     pub scenes: Vec<String>,
     /// Real maps (PCD, PLY, LAS/LAZ), comma-separated, each flown along a path planned
@@ -283,11 +284,15 @@ fn select(
     if args.quick && args.scenes.is_empty() {
         scene_names = vec!["road-tunnel".into(), "forest".into()];
     }
-    let mut scenes: Vec<SceneRef> = crate::commands::sim::scene_kinds(&scene_names)
-        .context("--scenes")?
-        .into_iter()
-        .map(SceneRef::Generated)
-        .collect();
+    if scene_names == ["none"] {
+        scene_names.clear();
+    }
+    let generated = if scene_names.is_empty() && !args.scenes.is_empty() {
+        Vec::new()
+    } else {
+        crate::commands::sim::scene_kinds(&scene_names).context("--scenes")?
+    };
+    let mut scenes: Vec<SceneRef> = generated.into_iter().map(SceneRef::Generated).collect();
     let maps: Vec<PathBuf> = if args.realism_effect || args.quick {
         args.maps.clone()
     } else if args.maps.is_empty() {
