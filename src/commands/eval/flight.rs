@@ -56,7 +56,9 @@ pub struct FlightMetrics {
     pub mean_abs_rotor_speed_rad_s: f64,
     /// Points in the LIO's map: the most at any time, and at the end (the map is bounded,
     /// so neither grows with the length flown).
+    #[serde(default)]
     pub map_points_max: usize,
+    #[serde(default)]
     pub map_points_end: usize,
     /// Wall time of the flight and its flight-seconds per wall-second.
     pub wall_s: f64,

@@ -158,6 +158,46 @@ pub fn cached(out: &Path, job: &Job) -> Option<CachedFlight> {
     }
 }
 
+/// The newest cached entry of each of `jobs` whatever binary flew it: matched by sensor,
+/// scene, policy, noise seed, part and variant (not by key). Unreadable entries are
+/// reported and skipped.
+pub fn cached_any_binary(out: &Path, jobs: &[Job]) -> anyhow::Result<Vec<CachedFlight>> {
+    let dir = out.join("cache");
+    let mut entries: Vec<(std::time::SystemTime, CachedFlight)> = Vec::new();
+    let listing =
+        std::fs::read_dir(&dir).with_context(|| format!("cannot read {}", dir.display()))?;
+    for item in listing {
+        let path = item?.path();
+        if path.extension().is_none_or(|e| e != "json") {
+            continue;
+        }
+        let modified = std::fs::metadata(&path)?.modified()?;
+        match std::fs::read_to_string(&path)
+            .map_err(anyhow::Error::from)
+            .and_then(|t| Ok(serde_json::from_str::<CachedFlight>(&t)?))
+        {
+            Ok(entry) => entries.push((modified, entry)),
+            Err(e) => tracing::warn!("{}: skipped ({e})", path.display()),
+        }
+    }
+    entries.sort_by(|a, b| b.0.cmp(&a.0));
+    let mut picked = Vec::new();
+    for job in jobs {
+        let found = entries.iter().find(|(_, e)| {
+            e.sensor == job.sensor
+                && e.scene == job.scene.name()
+                && e.policy == job.policy.name()
+                && e.noise_seed == job.noise_seed
+                && e.part == job.part
+                && e.variant == job.variant
+        });
+        if let Some((_, entry)) = found {
+            picked.push(entry.clone());
+        }
+    }
+    Ok(picked)
+}
+
 /// Writes the entry through a temporary file, so that an interrupted run leaves no half
 /// entry.
 pub fn store(out: &Path, entry: &CachedFlight) -> anyhow::Result<()> {

@@ -68,6 +68,10 @@ pub struct EvalArgs {
     /// Fly at most this many seconds of each part (`--quick`: 20).
     #[arg(long)]
     pub seconds: Option<f64>,
+    /// Write eval.md and eval.json from the flights in the cache, whatever binary flew
+    /// them (the newest entry of each flight), without flying any.
+    #[arg(long)]
+    pub report_only: bool,
     /// Print the flights to fly (each scene's length and the parts' durations) and stop.
     #[arg(long)]
     pub plan: bool,
@@ -150,6 +154,29 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
 
+    if args.report_only {
+        let done = jobs::cached_any_binary(&args.out, &all)?;
+        tracing::info!("{} of {} flights in the cache", done.len(), all.len());
+        let context = report::RunContext {
+            settings: &settings,
+            selection: &selection,
+            settings_path: &args.settings,
+            timing: Default::default(),
+            flown_seconds: 0.0,
+            wall_s: 0.0,
+            workers: 0,
+            quick: args.quick,
+        };
+        report::write(&args.out, &done, &context)?;
+        report::rotor_figures(&args.out, &all);
+        println!(
+            "{} of {} flights; wrote {}/eval.md and eval.json",
+            done.len(),
+            all.len(),
+            args.out.display()
+        );
+        return Ok(ExitCode::SUCCESS);
+    }
     let mut done: Vec<CachedFlight> = Vec::new();
     let mut pending: Vec<&Job> = Vec::new();
     for job in &all {

@@ -136,6 +136,9 @@ fn section(md: &mut String, flights: &[&CachedFlight], scenes: &[String], seeds:
         tables::table(md, flights, scenes, metric);
         md.push('\n');
     }
+    let _ = writeln!(md, "### Diverged flights\n");
+    tables::diverged(md, flights, scenes);
+    md.push('\n');
     let (separated, compared, lines) = tables::discrimination(flights, scenes);
     let _ = writeln!(
         md,
@@ -203,6 +206,9 @@ pub fn rotor_figures(out: &Path, all: &[Job]) {
             .iter()
             .filter_map(|job| {
                 let path = job.dir(out).join("rotor.csv");
+                if !path.exists() {
+                    return None;
+                }
                 match rotor_figure::read_csv(&path) {
                     Ok(s) => Some((job.policy.to_string(), s)),
                     Err(e) => {

@@ -244,6 +244,30 @@ pub fn discrimination(flights: &[&CachedFlight], scenes: &[String]) -> (usize, u
     (separated, compared, lines)
 }
 
+/// Diverged flights of every scene and policy, `k/n`, and their totals.
+pub fn diverged(out: &mut String, flights: &[&CachedFlight], scenes: &[String]) {
+    let _ = writeln!(out, "| scene | {} |", COLUMNS.join(" | "));
+    let _ = writeln!(out, "|---|{}", "---:|".repeat(COLUMNS.len()));
+    let count = |scene: Option<&str>, policy: &str| {
+        let mine: Vec<&&CachedFlight> = flights
+            .iter()
+            .filter(|f| f.policy == policy && scene.is_none_or(|s| f.scene == s))
+            .filter(|f| scenes.contains(&f.scene))
+            .collect();
+        if mine.is_empty() {
+            return String::new();
+        }
+        let k = mine.iter().filter(|f| f.metrics.diverged).count();
+        format!("{k}/{}", mine.len())
+    };
+    for scene in scenes {
+        let texts: Vec<String> = COLUMNS.iter().map(|p| count(Some(scene), p)).collect();
+        let _ = writeln!(out, "| {scene} | {} |", texts.join(" | "));
+    }
+    let texts: Vec<String> = COLUMNS.iter().map(|p| count(None, p)).collect();
+    let _ = writeln!(out, "| **all** | {} |", texts.join(" | "));
+}
+
 /// The per-seed table of SE(3) APE: one row per scene and seed.
 pub fn per_seed(out: &mut String, flights: &[&CachedFlight], scenes: &[String], seeds: &[u64]) {
     let _ = writeln!(out, "| scene | seed | {} |", COLUMNS.join(" | "));
