@@ -104,6 +104,8 @@ pub struct StepOutput {
     /// Scans the odometry estimated, and those it skipped.
     pub scans_estimated: u32,
     pub scans_failed: u32,
+    /// Wall time the simulator took for the period (from the clock; 0 without one).
+    pub sim_ns: u64,
 }
 
 /// The simulator and every stage core in one process, deterministic.
@@ -163,7 +165,10 @@ impl ClosedLoop {
         clock: &dyn Clock,
         recorder: &mut dyn Recorder,
     ) -> Result<Option<StepOutput>, ClosedLoopError> {
-        if !self.sim.step(command, &mut self.frame)? {
+        let sim_started = clock.now_ns();
+        let stepped = self.sim.step(command, &mut self.frame)?;
+        let sim_ns = clock.now_ns().saturating_sub(sim_started);
+        if !stepped {
             return Ok(None);
         }
         for raw in &self.frame.imu {
@@ -185,6 +190,7 @@ impl ClosedLoop {
             command: None,
             scans_estimated: 0,
             scans_failed: 0,
+            sim_ns,
         };
         let mut failure: Option<ClosedLoopError> = None;
         for packet in self.frame.packets() {

@@ -191,7 +191,7 @@ pub fn fly(
         let Some(out) = closed_loop.step(command, &MonotonicClock, &mut recorder)? else {
             break;
         };
-        timing.add_period(period.elapsed());
+        timing.add_period(period.elapsed(), out.sim_ns);
         command = out.command.or(command);
         scans += u64::from(out.scans_estimated + out.scans_failed);
         scans_failed += u64::from(out.scans_failed);

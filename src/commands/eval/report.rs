@@ -106,8 +106,8 @@ fn markdown(flights: &[CachedFlight], context: &RunContext<'_>) -> String {
             md,
             "## Throughput\n\n{:.0} flight-seconds flown in {:.0} s on {} worker(s): {:.1}x real time. \
              Per scan (one control period), over the flights flown in this run, microseconds \
-             (stages measured from the stage before; `control_period` is the simulator and \
-             every stage):\n",
+             (stages measured from the stage before; `sim` is the simulator's period; \
+             `control_period` is the simulator and every stage):\n",
             context.flown_seconds,
             context.wall_s,
             context.workers,

@@ -11,6 +11,8 @@ use crate::commands::latency_stats::{LatencyUs, StageLatencies};
 
 /// The name of the whole control period: the simulator and every stage.
 pub const PERIOD: &str = "control_period";
+/// The simulator's share of it.
+pub const SIM: &str = "sim";
 
 pub struct Timing {
     latencies: Mutex<StageLatencies>,
@@ -31,9 +33,10 @@ impl Timing {
         }
     }
 
-    pub fn add_period(&self, period: Duration) {
+    pub fn add_period(&self, period: Duration, sim_ns: u64) {
         if let Ok(mut l) = self.latencies.lock() {
             l.record(PERIOD, period.as_nanos() as u64);
+            l.record(SIM, sim_ns);
         }
     }
 
