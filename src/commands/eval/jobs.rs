@@ -180,7 +180,7 @@ pub fn cached_any_binary(out: &Path, jobs: &[Job]) -> anyhow::Result<Vec<CachedF
             Err(e) => tracing::warn!("{}: skipped ({e})", path.display()),
         }
     }
-    entries.sort_by(|a, b| b.0.cmp(&a.0));
+    entries.sort_by_key(|e| std::cmp::Reverse(e.0));
     let mut picked = Vec::new();
     for job in jobs {
         let found = entries.iter().find(|(_, e)| {
