@@ -51,9 +51,11 @@ pub fn rte(
         }
         travelled.push(total);
     }
+    // Within a nanosecond and a nanometre, so that stamp rounding does not lengthen a window
+    // by a whole sample.
     let reached = |i: usize, j: usize| match window {
-        Window::Seconds(s) => pairs[j].2 - pairs[i].2 >= s,
-        Window::Metres(m) => travelled[j] - travelled[i] >= m,
+        Window::Seconds(s) => pairs[j].2 - pairs[i].2 >= s - 1e-9,
+        Window::Metres(m) => travelled[j] - travelled[i] >= m - 1e-9,
     };
     let (mut sum_sq, mut sum, mut max, mut count) = (0.0, 0.0, 0.0f64, 0usize);
     let mut j = 0;
