@@ -80,7 +80,7 @@ pub struct Job {
     pub noise_seed: u64,
     pub part: Part,
     pub config: ClosedLoopConfig,
-    /// SHA-1 of this binary and everything the flight depends on.
+    /// SHA-1 of the code's version and everything the flight depends on.
     pub key: String,
     /// Expected flight-seconds, for the progress bar.
     pub seconds: f64,
@@ -211,8 +211,18 @@ pub fn store(out: &Path, entry: &CachedFlight) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// SHA-1 of the running binary: a rebuilt binary flies everything again.
-pub fn binary_digest() -> anyhow::Result<String> {
+/// The code's version in the cache key: the git commit the binary was built from, or,
+/// when the working tree had changes (or there was no git), the SHA-1 of the binary itself.
+/// A rebuild of the same commit reuses the cache; any change of code flies again.
+pub fn code_version() -> anyhow::Result<String> {
+    let commit = env!("AEOS_SOURCE_COMMIT");
+    if !commit.is_empty() && env!("AEOS_SOURCE_DIRTY") == "0" {
+        return Ok(format!("commit {commit}"));
+    }
+    Ok(format!("binary {}", binary_digest()?))
+}
+
+fn binary_digest() -> anyhow::Result<String> {
     let exe = std::env::current_exe().context("cannot find this binary")?;
     let mut file =
         std::fs::File::open(&exe).with_context(|| format!("cannot read {}", exe.display()))?;

@@ -103,7 +103,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         settings.protocol.scene_seed,
         settings.protocol.motion == settings::Motion::HumanLike,
     )?;
-    let binary = jobs::binary_digest()?;
+    let binary = jobs::code_version()?;
     let train_fraction = settings.protocol.train_fraction;
     let seconds_of = |scene: &SceneRef| -> anyhow::Result<(f64, f64)> {
         let (_, trajectory) = scenes.get(scene)?;
