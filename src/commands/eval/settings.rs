@@ -49,16 +49,7 @@ impl Default for Protocol {
             motion: Motion::HumanLike,
             scenes: Vec::new(),
             real_maps: Vec::new(),
-            policies: [
-                "fixed-slow",
-                "fixed-fast",
-                "random",
-                "mpc",
-                "nn-only",
-                "aeos",
-            ]
-            .map(String::from)
-            .to_vec(),
+            policies: super::tables::COLUMNS.map(String::from).to_vec(),
             sensors: ["mid360-tilted", "narrow70"].map(String::from).to_vec(),
         }
     }
