@@ -234,17 +234,6 @@ pub struct ImuErrors {
 }
 
 impl ImuErrors {
-    pub const NONE: ImuErrors = ImuErrors {
-        accel_bias: DVec3::ZERO,
-        gyro_bias: DVec3::ZERO,
-        accel_matrix: DMat3::IDENTITY,
-        gyro_matrix: DMat3::IDENTITY,
-        vibration_accel: DVec3::ZERO,
-        vibration_gyro: DVec3::ZERO,
-        vibration_phase: DVec3::ZERO,
-        vibration_rad_per_s: 0.0,
-    };
-
     pub fn draw(spec: &ImuRealism, rng: &mut SimRng) -> Self {
         let mut normal3 = |sigma: f64| DVec3::new(rng.normal(), rng.normal(), rng.normal()) * sigma;
         let accel_bias = normal3(spec.accel_turn_on_bias_mg * 1e-3 * crate::motion::GRAVITY);

@@ -108,8 +108,8 @@ fn a_rotor_axis_error_moves_the_returns_and_nothing_else() {
     let (moved, moved_imu) = scan(tilted);
     assert_eq!(ideal_imu, moved_imu, "the IMU does not see the rotor axis");
     assert_eq!(ideal.len(), moved.len());
-    // The beams are the same in the LiDAR frame; only the ranges change, and by no more
-    // than a 0.36 deg tilt can move a hit on surfaces within the tunnel.
+    // The beams are the same in the LiDAR frame (the sensor reports its nominal directions);
+    // the tilted axis points them elsewhere in the world, so most ranges change.
     let changed = ideal.iter().zip(&moved).filter(|(a, b)| a != b).count();
     assert!(
         changed > ideal.len() / 2,

@@ -140,6 +140,7 @@ fn integrate(targets: &[f64], cruise: f64, max_accel: f64, total: f64) -> Vec<f6
             break;
         }
         distances.push(s);
+        // 11 days of flight: a bound, so that no setting can loop for ever.
         if distances.len() > 10_000_000 {
             break;
         }

@@ -10,11 +10,12 @@ use aeos_pipeline::{ClosedLoop, ClosedLoopConfig, Produced, Recorder, Start};
 use aeos_sim::motion::{write_tum, Trajectory, TumSample};
 use aeos_sim::scene::Scene;
 use aeos_types::{MonotonicClock, RigidTransform};
-use glam::{DQuat, DVec3};
+use glam::DVec3;
 use serde::{Deserialize, Serialize};
 
 use super::settings::Divergence;
 use super::timing::Timing;
+use crate::commands::fly::report::stamped_pose;
 
 /// Which part of the trajectory is flown.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
@@ -92,12 +93,12 @@ impl Recorder for TrackRecorder<'_> {
             Produced::Odometry(o) => {
                 self.track
                     .estimate
-                    .push(sample(o.time_ns, o.position, o.orientation))
+                    .push(stamped_pose(o.time_ns, o.position, o.orientation))
             }
             Produced::GroundTruth(t) => {
                 self.track
                     .truth
-                    .push(sample(t.time_ns, t.position, t.orientation));
+                    .push(stamped_pose(t.time_ns, t.position, t.orientation));
                 self.track
                     .rotor
                     .push((t.time_ns as f64 * 1e-9, t.rotor_angle, t.rotor_speed));
@@ -111,15 +112,6 @@ impl Recorder for TrackRecorder<'_> {
             _ => {}
         }
         Ok(())
-    }
-}
-
-fn sample(time_ns: u64, position: [f64; 3], orientation: [f64; 4]) -> TumSample {
-    let [x, y, z, w] = orientation;
-    TumSample {
-        time_s: time_ns as f64 * 1e-9,
-        position: DVec3::from(position),
-        orientation: DQuat::from_xyzw(x, y, z, w),
     }
 }
 

@@ -187,7 +187,7 @@ pub fn analyse(
 }
 
 /// A wire pose (position, quaternion x, y, z, w) at `time_ns` as a trajectory sample.
-fn stamped_pose(time_ns: u64, position: [f64; 3], orientation: [f64; 4]) -> TumSample {
+pub fn stamped_pose(time_ns: u64, position: [f64; 3], orientation: [f64; 4]) -> TumSample {
     let [x, y, z, w] = orientation;
     TumSample {
         time_s: time_ns as f64 * 1e-9,
