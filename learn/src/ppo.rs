@@ -20,7 +20,11 @@ pub struct PpoConfig {
     pub epochs: usize,
     pub minibatch: usize,
     /// The learning rate falls linearly from `learning_rate` to `final_learning_rate` over
-    /// the run.
+    /// the run. The default is 3e-5, not PPO's usual 3e-4: the first layer has 3207
+    /// non-negative inputs, so Adam's first step moves all of a hidden unit's weights the
+    /// same way and 3e-4 gave an approximate KL of 0.08-0.42 after one minibatch of 64,
+    /// against 0.005-0.008 after 5-8 minibatches at 3e-5 (two updates of the full run's
+    /// settings each).
     pub learning_rate: f64,
     pub final_learning_rate: f64,
     pub max_grad_norm: f64,
@@ -41,7 +45,7 @@ impl Default for PpoConfig {
             clip: 0.2,
             epochs: 10,
             minibatch: 64,
-            learning_rate: 3e-4,
+            learning_rate: 3e-5,
             final_learning_rate: 0.0,
             max_grad_norm: 0.5,
             target_kl: 0.01,

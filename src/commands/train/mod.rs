@@ -72,6 +72,12 @@ pub struct TrainArgs {
     /// Onboard configuration of the stages (default: config/onboard.toml if present).
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// Adam's learning rate at the start; it falls linearly to 0 over the run.
+    #[arg(long, default_value_t = PpoConfig::default().learning_rate)]
+    pub learning_rate: f64,
+    /// Passes over an update's samples (fewer when the KL stop ends an update early).
+    #[arg(long, default_value_t = PpoConfig::default().epochs)]
+    pub epochs: usize,
     #[arg(long, default_value = "out/train")]
     pub out: PathBuf,
 }
@@ -96,8 +102,17 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     if args.envs == 0 || args.steps_per_update == 0 {
         anyhow::bail!("--envs and --steps-per-update must be at least 1");
     }
+    if !(args.learning_rate > 0.0 && args.learning_rate < 1.0) || args.epochs == 0 {
+        anyhow::bail!(
+            "--learning-rate must be in (0, 1) and --epochs at least 1 (got {} and {})",
+            args.learning_rate,
+            args.epochs
+        );
+    }
     let ppo_config = PpoConfig {
         workers: args.envs,
+        learning_rate: args.learning_rate,
+        epochs: args.epochs,
         ..PpoConfig::default()
     };
     let reward = RewardConfig::default();

@@ -7,7 +7,7 @@ use std::path::Path;
 use aeos_learn::trainer::{Trainer, UpdateRecord};
 use anyhow::Context;
 
-pub const CSV_HEADER: &str = "update,env_steps,wall_s,steps_per_s,episodes,episode_reward,mean_reward,mean_exploration,mean_odometry,mean_abs_action,sigma,entropy,policy_loss,value_loss,approx_kl,clip_fraction,epochs,stopped_early,learning_rate";
+pub const CSV_HEADER: &str = "update,env_steps,wall_s,steps_per_s,episodes,episode_reward,mean_reward,mean_exploration,mean_odometry,mean_abs_action,sigma,entropy,policy_loss,value_loss,approx_kl,clip_fraction,epochs,minibatches,stopped_early,learning_rate";
 
 pub fn start_csv(path: &Path) -> anyhow::Result<()> {
     std::fs::write(path, format!("{CSV_HEADER}\n"))
@@ -44,7 +44,7 @@ pub fn append_csv(
     let r = &row.rollout;
     writeln!(
         file,
-        "{},{},{wall_s:.3},{steps_per_s:.1},{},{},{:.6},{:.6},{:.6},{:.4},{:.5},{:.5},{:.6},{:.6},{:.6},{:.4},{},{},{:.3e}",
+        "{},{},{wall_s:.3},{steps_per_s:.1},{},{},{:.6},{:.6},{:.6},{:.4},{:.5},{:.5},{:.6},{:.6},{:.6},{:.4},{},{},{},{:.3e}",
         row.update,
         row.env_steps,
         r.episodes,
@@ -60,6 +60,7 @@ pub fn append_csv(
         s.approx_kl,
         s.clip_fraction,
         s.epochs,
+        s.minibatches,
         s.stopped_early,
         s.learning_rate,
     )
