@@ -1,7 +1,9 @@
 //! The active-scanning stages in lockstep: registered scans and odometry in, panorama,
 //! uncertainty profile and motor command out. The same `StageCore`s the processes run.
 
-use aeos_controller::{ControllerConfig, ControllerStage, ControllerStageError, StepReport};
+use aeos_controller::{
+    Controller, ControllerConfig, ControllerStage, ControllerStageError, StepReport,
+};
 use aeos_panorama::{BuildStats, PanoramaConfig, PanoramaError, PanoramaStage};
 use aeos_types::{
     Accepts, Clock, MotorCommand, Odometry, Panorama, RegisteredScan, StageCore, UncertaintyProfile,
@@ -74,6 +76,11 @@ impl ActiveChain {
     /// The uncertainty profile of the last step.
     pub fn profile(&self) -> &UncertaintyProfile {
         &self.profile
+    }
+
+    /// The controller of the last step (its encoded network input, its solver).
+    pub fn controller(&self) -> &Controller {
+        self.controller_stage.controller()
     }
 
     /// The controller stage's settings.

@@ -96,6 +96,10 @@ pub enum BenchCommand {
     /// supervisor, a recorded flight replayed into them on its schedule; HdrHistogram
     /// percentiles corrected for coordinated omission, drops and late commands.
     Latency(crate::commands::bench_latency::LatencyArgs),
+    /// The trained cost map on closed-loop observations: how far the compact int8 network
+    /// and its MPC command are from the f32 reference, and the compact network plus the
+    /// solve per control step (p50/p99).
+    CostMap(crate::commands::bench_cost_map::CostMapArgs),
     /// The latency run pinned to cores with CPU and memory hogs on them, optionally on
     /// SCHED_FIFO; deadline misses are commands later than a scan period.
     Stress {
@@ -218,6 +222,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             crate::commands::bench_policies::run(&config, &run)
         }
         BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
+        BenchCommand::CostMap(args) => crate::commands::bench_cost_map::run(args),
         BenchCommand::Stress { latency, stress } => {
             crate::commands::bench_latency::run_with_stress(latency, Some(stress))
         }

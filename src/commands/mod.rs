@@ -2,6 +2,7 @@
 
 mod ape;
 mod bench;
+mod bench_cost_map;
 mod bench_latency;
 mod bench_policies;
 mod eval;

@@ -127,7 +127,26 @@ fn main() {
         warmup_s: 0.0,
         ..ControllerConfig::default()
     };
-    let mut controller = Controller::new(config, NeuralCostMap::seeded(1)).expect("config");
+    let controller = Controller::new(config.clone(), NeuralCostMap::seeded(1)).expect("config");
+    whole_step(controller, &mut rng, "controller step (aeos, compact)");
+    // The shipped weights: the trained cost changes the solve's work, not the network's.
+    let shipped = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../models/aeos-cost-map.nc8"
+    );
+    match aeos_controller::LoadedWeights::load(
+        shipped.as_ref(),
+        aeos_controller::Inference::Compact,
+    ) {
+        Ok(loaded) => {
+            let controller = Controller::with_weights(config, loaded.weights).expect("config");
+            whole_step(controller, &mut rng, "controller step (aeos, shipped)");
+        }
+        Err(e) => println!("controller step (aeos, shipped): not run, {e}"),
+    }
+}
+
+fn whole_step(mut controller: Controller, rng: &mut SplitMix64, label: &str) {
     let mut odometry = Odometry::zeroed();
     odometry.orientation = [0.0, 0.0, 0.0, 1.0];
     odometry.velocity = [2.0, 0.1, 0.0];
@@ -138,8 +157,7 @@ fn main() {
     for d in panorama.depth_lo.iter_mut() {
         *d = rng.range(0.0, 45.0) as f32;
     }
-    let profiles: Vec<UncertaintyProfile> =
-        (0..64).map(|i| profile(&mut rng, i as f64 * 0.1)).collect();
+    let profiles: Vec<UncertaintyProfile> = (0..64).map(|i| profile(rng, i as f64 * 0.1)).collect();
     let mut out = MotorCommand::zeroed();
     let mut angle = 0.0;
     let mut us = Vec::with_capacity(STEPS);
@@ -160,5 +178,5 @@ fn main() {
         let i = step % panorama.depth_lo.len();
         panorama.depth_lo[i] = rng.range(0.0, 45.0) as f32;
     }
-    report("controller step (aeos, compact)", us);
+    report(label, us);
 }

@@ -19,11 +19,11 @@ use crate::mlp::{dot, DenseLayer, NeuralCostMap, HIDDEN, OUTPUTS};
 const _: () = assert!(HIDDEN.is_multiple_of(ROW_BLOCK));
 
 /// int8 rows with per-row scales.
-#[derive(Debug, Clone)]
-struct QuantisedRows {
-    columns: usize,
-    values: Vec<i8>,
-    scales: Vec<f32>,
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct QuantisedRows {
+    pub columns: usize,
+    pub values: Vec<i8>,
+    pub scales: Vec<f32>,
 }
 
 impl QuantisedRows {
@@ -59,16 +59,31 @@ impl QuantisedRows {
 
 #[derive(Debug, Clone)]
 pub struct CompactCostMap {
-    l1_depth: QuantisedRows,
+    pub(crate) l1_depth: QuantisedRows,
     /// `[HIDDEN][STATE_INPUTS]` f32.
-    l1_state: Vec<f32>,
-    b1: Vec<f32>,
-    l2: QuantisedRows,
-    b2: Vec<f32>,
-    l3: Vec<f32>,
-    b3: Vec<f32>,
-    mapping: OutputMapping,
-    kernel: DotKernel,
+    pub(crate) l1_state: Vec<f32>,
+    pub(crate) b1: Vec<f32>,
+    pub(crate) l2: QuantisedRows,
+    pub(crate) b2: Vec<f32>,
+    pub(crate) l3: Vec<f32>,
+    pub(crate) b3: Vec<f32>,
+    pub(crate) mapping: OutputMapping,
+    pub(crate) kernel: DotKernel,
+}
+
+impl PartialEq for CompactCostMap {
+    /// The same numbers, whatever kernel runs them.
+    fn eq(&self, other: &Self) -> bool {
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        self.l1_depth == other.l1_depth
+            && self.l2 == other.l2
+            && bits(&self.l1_state) == bits(&other.l1_state)
+            && bits(&self.b1) == bits(&other.b1)
+            && bits(&self.b2) == bits(&other.b2)
+            && bits(&self.l3) == bits(&other.l3)
+            && bits(&self.b3) == bits(&other.b3)
+            && self.mapping == other.mapping
+    }
 }
 
 impl CompactCostMap {

@@ -38,8 +38,14 @@ pub struct ControllerConfig {
     pub fast_speed: f64,
     /// Seed of the random policy and of the untrained network, default 1.
     pub seed: u64,
-    /// Cost-map weights file; default none: a seeded untrained network (warned about).
+    /// Cost-map weights file: the f32 reference (`.ncm`) or the compact int8 form
+    /// (`.nc8`, for inference = "compact" only). Default none: the weights shipped in
+    /// `models/` ([`crate::shipped_candidates`] says where they are looked for). When the
+    /// file is missing or refused, aeos and nn-only fly `fallback_policy` with a warning.
     pub weights: Option<PathBuf>,
+    /// Run a network seeded from `seed` instead of any weights, for experiments; default
+    /// false.
+    pub untrained: bool,
     /// Default "compact".
     pub inference: Inference,
     /// How the uncertainty profile is scaled; default "mean" (divided by its mean).
@@ -57,6 +63,7 @@ impl Default for ControllerConfig {
             fast_speed: 8.0,
             seed: 1,
             weights: None,
+            untrained: false,
             inference: Inference::Compact,
             uncertainty_scale: UncertaintyScale::Mean,
             mpc: MpcConfig::default(),

@@ -10,6 +10,7 @@ use crate::mlp::NeuralCostMap;
 use crate::mpc::{MpcProblem, MpcSolver, SolveReport};
 use crate::policy::Policy;
 use crate::rng::SplitMix64;
+use crate::shipped::{CostMapWeights, LoadedWeights};
 use crate::weights::WeightsError;
 use aeos_types::{MotorCommand, Odometry, Panorama, Trace, UncertaintyProfile};
 
@@ -59,8 +60,12 @@ pub struct StepReport {
 pub struct Controller {
     config: ControllerConfig,
     solver: MpcSolver,
-    network: NeuralCostMap,
+    /// The f32 reference; `None` when only the compact form was loaded (then inference is
+    /// compact).
+    network: Option<NeuralCostMap>,
     compact: CompactCostMap,
+    /// Why the configured policy was replaced by the fallback at construction.
+    weights_problem: Option<String>,
     uncertainty: UncertaintyCost,
     input: Box<NetworkInput>,
     rng: SplitMix64,
@@ -72,11 +77,32 @@ pub struct Controller {
 
 impl Controller {
     pub fn new(config: ControllerConfig, network: NeuralCostMap) -> Result<Self, ControllerError> {
+        Self::with_weights(config, CostMapWeights::F32(network))
+    }
+
+    pub fn with_weights(
+        config: ControllerConfig,
+        weights: CostMapWeights,
+    ) -> Result<Self, ControllerError> {
         if let Some(problem) = config.problem() {
             return Err(ControllerError::Config(problem));
         }
+        let (network, compact) = match weights {
+            CostMapWeights::F32(network) => {
+                let compact = network.compact();
+                (Some(network), compact)
+            }
+            CostMapWeights::Compact(compact) => {
+                if config.inference == Inference::F32 {
+                    return Err(ControllerError::Config(
+                        "inference = \"f32\" needs the f32 reference weights, not the compact form"
+                            .into(),
+                    ));
+                }
+                (None, compact)
+            }
+        };
         let uncertainty = UncertaintyCost::new(config.mpc.kink_smoothing)?;
-        let compact = network.compact();
         tracing::info!(
             policy = %config.policy,
             kernel = ?compact.kernel(),
@@ -89,6 +115,7 @@ impl Controller {
             config,
             network,
             compact,
+            weights_problem: None,
             uncertainty,
             input: Box::default(),
             last_command: None,
@@ -98,22 +125,43 @@ impl Controller {
         })
     }
 
-    /// Loads `config.weights`, or seeds an untrained network when none is configured.
-    pub fn from_config(config: ControllerConfig) -> Result<Self, ControllerError> {
-        let network = match &config.weights {
-            Some(path) => NeuralCostMap::load(path)?,
-            None => {
-                if config.policy.uses_network() {
-                    tracing::warn!(
-                        seed = config.seed,
-                        "no cost-map weights configured: policy {} runs an untrained network",
-                        config.policy
-                    );
-                }
-                NeuralCostMap::seeded(config.seed)
+    /// The weights the configuration asks for: `weights`, else the shipped ones, or a
+    /// seeded network when `untrained` (warned about). Policies without the network load
+    /// none. When the weights are missing or refused, aeos and nn-only are replaced by the
+    /// fallback policy with a warning that names the problem ([`Self::weights_problem`]).
+    pub fn from_config(mut config: ControllerConfig) -> Result<Self, ControllerError> {
+        let seed = config.seed;
+        if !config.policy.uses_network() {
+            return Self::new(config, NeuralCostMap::seeded(seed));
+        }
+        match LoadedWeights::for_config(&config) {
+            Ok(Some(loaded)) => Self::with_weights(config, loaded.weights),
+            Ok(None) => {
+                tracing::warn!(
+                    seed = config.seed,
+                    "untrained = true: policy {} runs an untrained network",
+                    config.policy
+                );
+                Self::new(config, NeuralCostMap::seeded(seed))
             }
-        };
-        Self::new(config, network)
+            Err(problem) => {
+                let problem = problem.to_string();
+                tracing::warn!(
+                    "{problem}: policy {} flies the fallback policy {} instead",
+                    config.policy,
+                    config.fallback_policy
+                );
+                config.policy = config.fallback_policy;
+                let mut controller = Self::new(config, NeuralCostMap::seeded(1))?;
+                controller.weights_problem = Some(problem);
+                Ok(controller)
+            }
+        }
+    }
+
+    /// Why the configured policy flies its fallback, if the weights were refused.
+    pub fn weights_problem(&self) -> Option<&str> {
+        self.weights_problem.as_deref()
     }
 
     pub fn config(&self) -> &ControllerConfig {
@@ -124,8 +172,13 @@ impl Controller {
         &self.solver
     }
 
-    pub fn network(&self) -> &NeuralCostMap {
-        &self.network
+    /// The f32 reference, unless only the compact form was loaded.
+    pub fn network(&self) -> Option<&NeuralCostMap> {
+        self.network.as_ref()
+    }
+
+    pub fn compact(&self) -> &CompactCostMap {
+        &self.compact
     }
 
     /// The last encoded network input.
@@ -196,9 +249,10 @@ impl Controller {
                 if let (true, Some(panorama)) = (applied.uses_network(), inputs.panorama) {
                     self.input
                         .encode(&panorama.depth_lo, inputs.odometry, inputs.rotor_angle)?;
-                    learned = Some(match self.config.inference {
-                        Inference::Compact => self.compact.infer(&self.input),
-                        Inference::F32 => self.network.infer(&self.input),
+                    learned = Some(match (self.config.inference, &self.network) {
+                        (Inference::F32, Some(network)) => network.infer(&self.input),
+                        // Construction refuses f32 inference without the f32 network.
+                        _ => self.compact.infer(&self.input),
                     });
                 }
                 let report = self.solver.solve(&MpcProblem {

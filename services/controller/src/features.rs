@@ -12,6 +12,10 @@
 use aeos_types::{Odometry, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH};
 use std::f64::consts::PI;
 
+/// Which encoding this is; weights files record the version they were trained on, and a
+/// change to the encoding below must raise it.
+pub const FEATURE_LAYOUT_VERSION: u32 = 1;
+
 pub const DEPTH_INPUTS: usize = PANORAMA_LO_WIDTH * PANORAMA_LO_HEIGHT;
 pub const STATE_INPUTS: usize = 7;
 pub const NETWORK_INPUTS: usize = DEPTH_INPUTS + STATE_INPUTS;

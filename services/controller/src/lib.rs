@@ -14,6 +14,7 @@
 
 mod cholesky;
 mod compact;
+pub mod compact_file;
 mod config;
 mod controller;
 mod cost_nn;
@@ -26,6 +27,7 @@ mod mpc;
 mod objective;
 mod policy;
 mod rng;
+mod shipped;
 mod stage;
 pub mod weights;
 
@@ -35,8 +37,8 @@ pub use controller::{Controller, ControllerError, ControllerInputs, MissingInput
 pub use cost_nn::{LearnedCost, OutputMapping};
 pub use cost_unc::{CostError, CostPiece, UncertaintyCost, UncertaintyScale};
 pub use features::{
-    InputError, NetworkInput, DEPTH_INPUTS, DEPTH_RANGE_M, NETWORK_INPUTS, STATE_INPUTS,
-    VELOCITY_SCALE_M_S,
+    InputError, NetworkInput, DEPTH_INPUTS, DEPTH_RANGE_M, FEATURE_LAYOUT_VERSION, NETWORK_INPUTS,
+    STATE_INPUTS, VELOCITY_SCALE_M_S,
 };
 pub use implicit::{implicit_gradient, ImplicitError, ImplicitGradient};
 pub use int8_dot::DotKernel;
@@ -45,6 +47,9 @@ pub use mpc::{MpcConfig, MpcProblem, MpcSolver, SolveReport, MAX_HORIZON};
 pub use objective::Objective;
 pub use policy::{Policy, UnknownPolicy};
 pub use rng::SplitMix64;
+pub use shipped::{
+    shipped_candidates, shipped_path, CostMapWeights, LoadedWeights, SHIPPED_COMPACT, SHIPPED_F32,
+};
 pub use stage::{ControllerStage, ControllerStageError};
 pub use weights::{WeightsError, WeightsProblem};
 

@@ -56,6 +56,22 @@ impl SceneRef {
         }
     }
 
+    /// The scene and trajectory that `protocol` flies.
+    pub fn load(
+        &self,
+        protocol: &super::settings::Protocol,
+    ) -> anyhow::Result<(
+        std::sync::Arc<aeos_sim::scene::Scene>,
+        aeos_sim::motion::Trajectory,
+    )> {
+        self.plan(
+            protocol.scene_seed,
+            protocol.motion == super::settings::Motion::HumanLike,
+        )
+        .load()
+        .with_context(|| format!("scene {} (seed {})", self.name(), protocol.scene_seed))
+    }
+
     /// What the flight depends on: the kind, or the map file's SHA-1.
     fn identity(&self) -> anyhow::Result<String> {
         match self {
@@ -257,6 +273,17 @@ pub struct Selection {
     pub parts: Vec<Part>,
     /// `Some(s)`: fly only the first `s` seconds of each part (`--quick`).
     pub seconds: Option<f64>,
+    /// The cost map nn-only and aeos fly (`None` when neither is flown).
+    pub weights: Option<WeightsChoice>,
+}
+
+/// A cost map for the policies that use the network.
+#[derive(Debug, Clone)]
+pub struct WeightsChoice {
+    /// The file (`None`: the untrained network).
+    pub path: Option<PathBuf>,
+    /// What the flights depend on: the file's SHA-1, or the untrained network's seed.
+    pub identity: String,
 }
 
 /// Every flight of `selection`, its configuration and its key. The scenes are loaded to
@@ -284,6 +311,16 @@ pub fn plan(
                     settings.protocol.initial_rotor_speed,
                 )?;
                 config.sim.realism = settings.realism.clone();
+                let mut weights = "";
+                if let (true, Some(choice), Some(active)) = (
+                    policy.uses_network(),
+                    &selection.weights,
+                    config.active.as_mut(),
+                ) {
+                    active.controller.weights = choice.path.clone();
+                    active.controller.untrained = choice.path.is_none();
+                    weights = &choice.identity;
+                }
                 for &noise_seed in &selection.seeds {
                     config.sim.seed = noise_seed;
                     for &part in &selection.parts {
@@ -293,7 +330,7 @@ pub fn plan(
                         };
                         let seconds = selection.seconds.map_or(seconds, |s| s.min(seconds));
                         let description = format!(
-                            "{binary}\n{variant:?}\n{identity} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}",
+                            "{binary}\n{variant:?}\n{identity} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}{weights}",
                             settings.protocol.scene_seed,
                             settings.protocol.motion,
                             settings.protocol.train_fraction,

@@ -354,19 +354,45 @@ fn select(
         .iter()
         .map(|name| name.parse().map_err(|e| anyhow::anyhow!("--policies: {e}")))
         .collect::<anyhow::Result<_>>()?;
-    if onboard.controller.weights.is_none() {
-        let skipped: Vec<&str> = policies
-            .iter()
-            .filter(|p| NEED_WEIGHTS.contains(p))
-            .map(|p| p.name())
-            .collect();
-        if !skipped.is_empty() {
-            tracing::warn!(
-                "no trained weights ([controller] weights): {} not flown, their columns stay empty",
-                skipped.join(", ")
-            );
+    let mut weights = None;
+    if policies.iter().any(|p| NEED_WEIGHTS.contains(p)) {
+        match aeos_controller::LoadedWeights::for_config(&onboard.controller) {
+            Ok(Some(loaded)) => {
+                let bytes = std::fs::read(&loaded.path)
+                    .with_context(|| format!("cannot read {}", loaded.path.display()))?;
+                tracing::info!(
+                    path = %loaded.path.display(),
+                    "nn-only and aeos fly these cost-map weights"
+                );
+                weights = Some(jobs::WeightsChoice {
+                    identity: format!("weights {}", sha1_smol::Sha1::from(bytes).digest()),
+                    path: Some(loaded.path),
+                });
+            }
+            Ok(None) => {
+                tracing::warn!(
+                    "[controller] untrained = true: nn-only and aeos fly an untrained network"
+                );
+                weights = Some(jobs::WeightsChoice {
+                    identity: format!("untrained seed {}", onboard.controller.seed),
+                    path: None,
+                });
+            }
+            Err(aeos_controller::WeightsError::NotShipped { .. }) => {
+                let skipped: Vec<&str> = policies
+                    .iter()
+                    .filter(|p| NEED_WEIGHTS.contains(p))
+                    .map(|p| p.name())
+                    .collect();
+                tracing::warn!(
+                    "no trained weights (none in models/, no [controller] weights): {} not flown, their columns stay empty",
+                    skipped.join(", ")
+                );
+                policies.retain(|p| !NEED_WEIGHTS.contains(p));
+            }
+            // A refused file must not fill the trained columns with the fallback policy.
+            Err(e) => anyhow::bail!("{e}"),
         }
-        policies.retain(|p| !NEED_WEIGHTS.contains(p));
     }
     if policies.is_empty() {
         anyhow::bail!("--policies: nothing to fly");
@@ -393,6 +419,7 @@ fn select(
         seeds,
         parts,
         seconds: args.seconds.or(args.quick.then_some(20.0)),
+        weights,
     })
 }
 

@@ -22,8 +22,8 @@ use crate::onboard_config::OnboardConfig;
 pub struct FlyArgs {
     #[command(flatten)]
     pub flight: FlightArgs,
-    /// fixed-slow, fixed-fast, random, mpc, nn-only or aeos (the last two need trained
-    /// weights in [controller] weights; without them they run an untrained network).
+    /// fixed-slow, fixed-fast, random, mpc, nn-only or aeos (the last two fly the shipped
+    /// weights in models/, or [controller] weights; without any they fly the fallback).
     #[arg(long, default_value = "mpc")]
     pub policy: String,
     /// Seconds to fly.

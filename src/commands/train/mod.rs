@@ -32,7 +32,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::commands::eval::flight::time_at_length_fraction;
 use crate::commands::eval::jobs::SceneRef;
-use crate::commands::eval::settings::{EvalSettings, Motion};
+use crate::commands::eval::settings::EvalSettings;
 use crate::onboard_config::OnboardConfig;
 
 #[derive(Debug, Args)]
@@ -63,7 +63,8 @@ pub struct TrainArgs {
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// Stop after this many updates of this invocation (a checkpoint is written), to
-    /// split a long run across sessions; `--resume` goes on.
+    /// split a long run across sessions; `--resume` goes on. 0 with `--resume` writes the
+    /// checkpoint's weights files again and flies nothing.
     #[arg(long)]
     pub max_updates: Option<u64>,
     /// The evaluation's protocol and realism settings (the training flies the same).
@@ -131,13 +132,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
 
     let mut actors = Vec::new();
     for (index, scene_ref) in scenes.iter().enumerate() {
-        let (scene, trajectory) = scene_ref
-            .plan(
-                settings.protocol.scene_seed,
-                settings.protocol.motion == Motion::HumanLike,
-            )
-            .load()
-            .with_context(|| format!("scene {}", scene_ref.name()))?;
+        let (scene, trajectory) = scene_ref.load(&settings.protocol)?;
         actors.push(actor(
             &onboard,
             &settings,
@@ -202,7 +197,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     let run_started = std::time::Instant::now();
     let steps_at_start = trainer.env_steps;
     let updates_at_start = trainer.updates;
-    while !trainer.done() {
+    while args.max_updates != Some(0) && !trainer.done() {
         let update_started = std::time::Instant::now();
         let row = trainer.update()?;
         let wall = update_started.elapsed().as_secs_f64();
@@ -234,6 +229,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         }
     }
     bar.finish_and_clear();
+    if trainer.updates == updates_at_start {
+        // A finished run resumed, or --max-updates 0: the weights again, from the checkpoint.
+        record::write_weights(&out, &trainer, &run_description)?;
+    }
     println!(
         "{} updates, {} environment steps; wrote {}",
         trainer.updates,
@@ -243,7 +242,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn scene_refs(names: &[String]) -> anyhow::Result<Vec<SceneRef>> {
+pub(crate) fn scene_refs(names: &[String]) -> anyhow::Result<Vec<SceneRef>> {
     if names.is_empty() {
         return Ok(SceneKind::ALL
             .iter()

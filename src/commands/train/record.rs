@@ -67,26 +67,38 @@ pub fn append_csv(
     .with_context(|| format!("cannot append to {}", path.display()))
 }
 
-/// The current policy as the controller loads it, and its provenance.
+/// The current policy as the controller loads it, in both forms, each recording its
+/// provenance (the training's settings and their SHA-1, the steps, the commit), and
+/// `policy.json` with that provenance and the files' SHA-1.
 pub fn write_weights(out: &Path, trainer: &Trainer, run: &str) -> anyhow::Result<()> {
     let network = trainer
         .ppo
         .policy
         .network
         .to_cost_map(trainer.ppo.policy.mapping)?;
-    let weights = out.join("policy.ncm");
-    network.save(&weights)?;
-    let bytes =
-        std::fs::read(&weights).with_context(|| format!("cannot read {}", weights.display()))?;
-    let meta = serde_json::json!({
-        "weights": "policy.ncm",
-        "weights_sha1": sha1_smol::Sha1::from(&bytes).digest().to_string(),
+    let provenance = serde_json::json!({
         "training": run,
         "training_sha1": sha1_smol::Sha1::from(run).digest().to_string(),
         "updates": trainer.updates,
         "env_steps": trainer.env_steps,
         "log_sigma": trainer.ppo.policy.log_sigma,
+        "feature_layout_version": aeos_controller::FEATURE_LAYOUT_VERSION,
         "commit": crate::commands::eval::jobs::code_version()?,
+    });
+    let text = serde_json::to_string_pretty(&provenance)?;
+    let reference = out.join("policy.ncm");
+    network.save_with_provenance(&reference, &text)?;
+    let compact = out.join("policy.nc8");
+    network.compact().save_with_provenance(&compact, &text)?;
+    let sha1_of = |path: &Path| -> anyhow::Result<String> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("cannot read {}", path.display()))?;
+        Ok(sha1_smol::Sha1::from(&bytes).digest().to_string())
+    };
+    let mut meta = provenance;
+    meta["weights"] = serde_json::json!({
+        "policy.ncm": sha1_of(&reference)?,
+        "policy.nc8": sha1_of(&compact)?,
     });
     let path = out.join("policy.json");
     std::fs::write(&path, serde_json::to_string_pretty(&meta)?)

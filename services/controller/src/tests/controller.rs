@@ -218,15 +218,93 @@ fn configuration_problems_are_refused() {
         .err()
         .unwrap();
     assert!(err.to_string().contains("mpc.horizon 51"), "{err}");
-    let config = ControllerConfig {
+}
+
+#[test]
+fn refused_weights_fly_the_fallback_policy_and_say_why() {
+    for policy in [Policy::Aeos, Policy::NnOnly] {
+        let config = ControllerConfig {
+            policy,
+            weights: Some("/nonexistent/cost_map.bin".into()),
+            ..ControllerConfig::default()
+        };
+        let c = Controller::from_config(config).unwrap();
+        assert_eq!(c.config().policy, Policy::FixedFast);
+        let problem = c.weights_problem().unwrap();
+        assert!(problem.contains("/nonexistent/cost_map.bin"), "{problem}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = NeuralCostMap::seeded(2).to_bytes();
+    bytes[52..56].copy_from_slice(&9u32.to_le_bytes());
+    let layout = dir.path().join("layout.ncm");
+    std::fs::write(&layout, &bytes).unwrap();
+    let c = Controller::from_config(ControllerConfig {
+        policy: Policy::Aeos,
+        fallback_policy: Policy::FixedSlow,
+        weights: Some(layout),
+        ..ControllerConfig::default()
+    })
+    .unwrap();
+    assert_eq!(c.config().policy, Policy::FixedSlow);
+    assert!(
+        c.weights_problem()
+            .unwrap()
+            .contains("feature layout version 9"),
+        "{:?}",
+        c.weights_problem()
+    );
+    // A policy without the network reads no weights.
+    let c = Controller::from_config(ControllerConfig {
         weights: Some("/nonexistent/cost_map.bin".into()),
         ..ControllerConfig::default()
-    };
-    let err = Controller::from_config(config).err().unwrap();
-    assert!(
-        err.to_string().contains("/nonexistent/cost_map.bin"),
-        "{err}"
+    })
+    .unwrap();
+    assert_eq!(
+        (c.config().policy, c.weights_problem()),
+        (Policy::Mpc, None)
     );
+}
+
+#[test]
+fn the_compact_file_flies_what_quantising_the_reference_gives() {
+    let dir = tempfile::tempdir().unwrap();
+    let network = NeuralCostMap::seeded(5);
+    let compact = dir.path().join("w.nc8");
+    network
+        .compact()
+        .save_with_provenance(&compact, "{\"steps\": 1}")
+        .unwrap();
+    let (loaded, provenance) = crate::CompactCostMap::load_with_provenance(&compact).unwrap();
+    assert_eq!(loaded, network.compact());
+    assert_eq!(provenance, "{\"steps\": 1}");
+    let config = |inference| ControllerConfig {
+        policy: Policy::Aeos,
+        weights: Some(compact.clone()),
+        inference,
+        ..ControllerConfig::default()
+    };
+    let c = Controller::from_config(config(Inference::Compact)).unwrap();
+    assert_eq!(c.weights_problem(), None);
+    assert!(c.network().is_none());
+    let c = Controller::from_config(config(Inference::F32)).unwrap();
+    assert!(
+        c.weights_problem()
+            .unwrap()
+            .contains("needs the f32 reference"),
+        "{:?}",
+        c.weights_problem()
+    );
+
+    let mut bytes = network.compact().to_file_bytes("");
+    bytes[40] = 0x80;
+    let bad = dir.path().join("bad.nc8");
+    std::fs::write(&bad, &bytes).unwrap();
+    let err = crate::CompactCostMap::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("-128") && err.contains("bad.nc8"), "{err}");
+    bytes.truncate(bytes.len() - 1);
+    std::fs::write(&bad, &bytes).unwrap();
+    let err = crate::CompactCostMap::load(&bad).unwrap_err().to_string();
+    assert!(err.contains("truncated"), "{err}");
 }
 
 #[test]
@@ -250,11 +328,9 @@ fn settings_that_hang_the_solver_are_refused() {
 
 #[test]
 fn an_endless_weights_file_is_refused_without_being_read_whole() {
-    let config = ControllerConfig {
-        weights: Some("/dev/zero".into()),
-        ..ControllerConfig::default()
-    };
     // The old reader read /dev/zero until memory ran out (4.2 GB on the machine).
-    let err = Controller::from_config(config).err().unwrap();
+    let err = NeuralCostMap::load("/dev/zero").unwrap_err();
+    assert!(err.to_string().contains("/dev/zero"), "{err}");
+    let err = crate::CompactCostMap::load("/dev/zero").unwrap_err();
     assert!(err.to_string().contains("/dev/zero"), "{err}");
 }
