@@ -128,6 +128,50 @@ pub struct ServiceEntry {
 }
 
 impl OnboardConfig {
+    /// A `[[services]]` entry without `args` runs `aeos service NAME`, so its name must be a
+    /// service; otherwise it would fail at once and be restarted for ever.
+    pub fn validate_services(&self) -> anyhow::Result<()> {
+        use clap::ValueEnum;
+        for (index, entry) in self.services.iter().enumerate() {
+            if entry.args.is_none()
+                && crate::commands::ServiceName::from_str(&entry.name, false).is_err()
+            {
+                let known: Vec<String> = crate::commands::ServiceName::value_variants()
+                    .iter()
+                    .filter_map(|v| v.to_possible_value().map(|p| p.get_name().to_string()))
+                    .collect();
+                anyhow::bail!(
+                    "[[services]] entry {} has name {:?}, which is no service ({}); give it `args` to run something else",
+                    index + 1,
+                    entry.name,
+                    known.join(", ")
+                );
+            }
+        }
+        Ok(())
+    }
+
+    /// The sections a lockstep flight does not read that differ from their defaults: the
+    /// supervisor and its services (no processes) and `[sim]` (the flight's flags choose the
+    /// scene).
+    pub fn set_but_ignored_by_lockstep(&self) -> Vec<&'static str> {
+        let default = Self::default();
+        let implicit = self.services.len() == 1
+            && self.services[0].name == "ingest"
+            && self.services[0].args.is_none();
+        let mut ignored = Vec::new();
+        if self.supervisor != default.supervisor {
+            ignored.push("[supervisor]");
+        }
+        if !self.services.is_empty() && !implicit {
+            ignored.push("[[services]]");
+        }
+        if self.sim != default.sim {
+            ignored.push("[sim]");
+        }
+        ignored
+    }
+
     /// The sensor model of `[sensor]`.
     pub fn sensor_model(&self) -> anyhow::Result<aeos_types::SensorModel> {
         self.sensor.to_model().context("[sensor]")
@@ -141,6 +185,9 @@ impl OnboardConfig {
         config
             .supervisor
             .validate()
+            .with_context(|| format!("invalid configuration {}", path.display()))?;
+        config
+            .validate_services()
             .with_context(|| format!("invalid configuration {}", path.display()))?;
         if config.services.is_empty() {
             config.services.push(ServiceEntry {
@@ -177,6 +224,41 @@ impl OnboardConfig {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sections_a_lockstep_flight_ignores_are_named() {
+        let shipped = OnboardConfig::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/config/onboard.toml"
+        )))
+        .unwrap();
+        assert!(shipped.set_but_ignored_by_lockstep().is_empty());
+        let mut changed = shipped.clone();
+        changed.supervisor.stop_timeout_ms = 10;
+        changed.sim.scene = "forest".into();
+        assert_eq!(
+            changed.set_but_ignored_by_lockstep(),
+            ["[supervisor]", "[sim]"]
+        );
+    }
+
+    #[test]
+    fn an_unknown_service_name_is_refused_at_load() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("onboard.toml");
+        std::fs::write(&path, "[[services]]\nname = \"lidr\"\n").unwrap();
+        let err = format!("{:#}", OnboardConfig::load(&path).unwrap_err());
+        assert!(
+            err.contains("entry 1 has name \"lidr\"") && err.contains("ingest, lio"),
+            "{err}"
+        );
+        std::fs::write(
+            &path,
+            "[[services]]\nname = \"recorder\"\nargs = [\"record\"]\n[[services]]\nname = \"lio\"\n",
+        )
+        .unwrap();
+        assert_eq!(OnboardConfig::load(&path).unwrap().services.len(), 2);
+    }
 
     #[test]
     fn supervisor_settings_outside_their_range_are_named() {

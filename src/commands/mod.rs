@@ -15,6 +15,7 @@ pub mod log_sensor;
 mod record;
 mod replay;
 mod service;
+pub use service::ServiceName;
 pub mod sim;
 mod stress;
 mod train;

@@ -75,6 +75,16 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
     };
     bar.set_message(format!("{scene_name} {policy} {}", mode));
     if args.lockstep {
+        let ignored = config.set_but_ignored_by_lockstep();
+        if !ignored.is_empty() {
+            tracing::warn!(
+                "--lockstep does not read {} of {}: those settings have no effect on this flight",
+                ignored.join(", "),
+                config_path
+                    .as_ref()
+                    .map_or("the configuration".to_string(), |p| p.display().to_string())
+            );
+        }
         let setup = lockstep_setup(
             &config,
             &args.flight,
@@ -172,7 +182,7 @@ pub fn closed_loop_config(
     controller.policy = policy;
     Ok(ClosedLoopConfig {
         lio: config.lio.to_config(&sensor)?,
-        ingest: aeos_ingest::IngestConfig::default(),
+        ingest: config.ingest.clone(),
         active: Some(ActiveChainConfig {
             panorama: config.panorama.clone(),
             uncertainty: config.uncertainty,
