@@ -103,4 +103,19 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
     assert!(!corrupt.status.success());
     let stderr = String::from_utf8_lossy(&corrupt.stderr);
     assert!(stderr.contains("checkpoint.bin"), "{stderr}");
+    // The checkpoint before the damaged one was kept, and the error points to it.
+    assert!(
+        stderr.contains("checkpoint.previous.bin (update 2), is intact"),
+        "{stderr}"
+    );
+    std::fs::rename(split.join("checkpoint.previous.bin"), &checkpoint).expect("move back");
+    let again = Command::new(env!("CARGO_BIN_EXE_aeos"))
+        .args(RUN)
+        .args(["--resume"])
+        .arg(&split)
+        .args(["--max-updates", "0"])
+        .env("RUST_LOG", "warn")
+        .status()
+        .expect("aeos train --resume runs");
+    assert!(again.success(), "the earlier checkpoint resumes");
 }

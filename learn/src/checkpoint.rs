@@ -48,9 +48,19 @@ pub struct Checkpoint {
     pub arrays: Vec<Vec<f64>>,
 }
 
+/// Where [`Checkpoint::save`] keeps the checkpoint it replaced: `checkpoint.previous.bin`
+/// beside `checkpoint.bin`.
+pub fn previous_path(path: &Path) -> std::path::PathBuf {
+    let stem = path
+        .file_stem()
+        .map_or("checkpoint".into(), |s| s.to_string_lossy());
+    path.with_file_name(format!("{stem}.previous.bin"))
+}
+
 impl Checkpoint {
     /// Writes to a temporary file beside `path` and renames it into place, so that an
-    /// interrupted write never replaces a good checkpoint.
+    /// interrupted write never replaces a good checkpoint; the checkpoint it replaces is
+    /// kept as [`previous_path`] (linked there first, so `path` is never missing).
     pub fn save(&self, path: &Path) -> Result<(), CheckpointError> {
         let io = |source| CheckpointError::Io {
             path: path.display().to_string(),
@@ -72,6 +82,13 @@ impl Checkpoint {
             .map_err(io)?;
         file.write_all(&payload).map_err(io)?;
         file.sync_all().map_err(io)?;
+        if path.is_file() {
+            let previous = previous_path(path);
+            let link = previous.with_extension("partial");
+            let _ = std::fs::remove_file(&link);
+            std::fs::hard_link(path, &link).map_err(io)?;
+            std::fs::rename(&link, &previous).map_err(io)?;
+        }
         std::fs::rename(&partial, path).map_err(io)
     }
 

@@ -169,8 +169,19 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     };
     let checkpoint_path = out.join("checkpoint.bin");
     if args.resume.is_some() {
-        let checkpoint = Checkpoint::load(&checkpoint_path)
-            .with_context(|| format!("--resume {}", out.display()))?;
+        let checkpoint = Checkpoint::load(&checkpoint_path).map_err(|e| {
+            let previous = aeos_learn::checkpoint::previous_path(&checkpoint_path);
+            let hint = match Checkpoint::load(&previous) {
+                Ok(p) => format!(
+                    "; the one before it, {} (update {}), is intact: move it to {} to resume from there",
+                    previous.display(),
+                    p.meta.updates,
+                    checkpoint_path.display()
+                ),
+                Err(_) => String::new(),
+            };
+            anyhow::anyhow!("--resume {}: {e}{hint}", out.display())
+        })?;
         trainer
             .restore(&checkpoint, &run_description)
             .with_context(|| format!("--resume from {}", checkpoint_path.display()))?;
