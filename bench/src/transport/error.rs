@@ -14,6 +14,8 @@ use super::Transport;
 pub enum BenchError {
     #[error("invalid transport benchmark configuration: {0}")]
     Config(String),
+    #[error("{0}")]
+    Setup(String),
     #[error("{transport}: {what}: {source}")]
     Bus {
         transport: Transport,

@@ -16,8 +16,20 @@ pub(super) const HISTOGRAM_MAX_NS: u64 = 60_000_000_000;
 const RESULT_MAGIC: &[u8; 8] = b"AEOSHOP1";
 pub(super) const ERROR_MAGIC: &[u8; 8] = b"AEOSERR1";
 
-pub(super) fn results_path(tag: &str, transport: Transport) -> PathBuf {
-    std::env::temp_dir().join(format!("aeos-bench-{tag}-{}.lat", transport.arg()))
+/// The file the peer writes its latencies to, in the run's private directory.
+pub(super) fn results_path(scratch: &Path, tag: &str, transport: Transport) -> PathBuf {
+    scratch.join(format!("{tag}-{}.lat", transport.arg()))
+}
+
+/// A directory of the run's own, readable only by its user and under an unpredictable
+/// name, for the peer's results and the socket: another local user can neither pre-create
+/// nor replace them (fixed `/tmp` names could be).
+pub(super) fn scratch_dir() -> io::Result<tempfile::TempDir> {
+    use std::os::unix::fs::PermissionsExt;
+    tempfile::Builder::new()
+        .prefix("aeos-bench-")
+        .permissions(fs::Permissions::from_mode(0o700))
+        .tempdir()
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -111,6 +123,16 @@ pub(super) fn write_atomically(path: &Path, bytes: &[u8]) -> io::Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_scratch_directory_is_the_users_alone() {
+        use std::os::unix::fs::PermissionsExt;
+        let a = scratch_dir().unwrap();
+        let b = scratch_dir().unwrap();
+        assert_ne!(a.path(), b.path(), "a new name each run");
+        let mode = fs::metadata(a.path()).unwrap().permissions().mode();
+        assert_eq!(mode & 0o777, 0o700, "mode {mode:o}");
+    }
 
     #[test]
     fn results_round_trip_and_truncation_is_refused() {

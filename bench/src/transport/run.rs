@@ -35,12 +35,18 @@ pub fn run_hop_bench(
         config.points,
         config.wake
     );
+    let scratch = super::results::scratch_dir().map_err(|e| {
+        BenchError::Setup(format!(
+            "cannot create the benchmark's private directory: {e}"
+        ))
+    })?;
     let mut modes = Vec::with_capacity(config.wake.len());
     for &wake in &config.wake {
         tracing::info!("transport hop benchmark: wake mode {wake}");
         let tag = format!("{tag}_{wake}");
-        let (zero_copy, zero_copy_lost) = zero_copy::measure(config, wake, spawn_peer, &tag)?;
-        let copy = socket::measure(config, wake, spawn_peer, &tag)?;
+        let (zero_copy, zero_copy_lost) =
+            zero_copy::measure(config, wake, spawn_peer, &tag, scratch.path())?;
+        let copy = socket::measure(config, wake, spawn_peer, &tag, scratch.path())?;
         let ratio = |q: f64| {
             let zc = zero_copy.value_at_quantile(q) as f64;
             copy.value_at_quantile(q) as f64 / zc

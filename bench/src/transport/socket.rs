@@ -31,11 +31,12 @@ pub(super) fn measure(
     wake: WakeMode,
     spawn_peer: &dyn Fn(&[String]) -> io::Result<Child>,
     tag: &str,
+    scratch: &std::path::Path,
 ) -> Result<Histogram<u64>, BenchError> {
     const T: Transport = Transport::Socket;
-    let out = results_path(tag, T);
+    let out = results_path(scratch, tag, T);
     let _remove_results = RemoveOnDrop(out.clone());
-    let path = std::env::temp_dir().join(format!("aeos-bench-{tag}.sock"));
+    let path = scratch.join(format!("{tag}.sock"));
     let _ = fs::remove_file(&path);
     let listener = UnixListener::bind(&path).map_err(socket_error("bind", &path))?;
     let _remove_socket = RemoveOnDrop(path.clone());

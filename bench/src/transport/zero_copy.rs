@@ -34,6 +34,7 @@ pub(super) fn measure(
     wake: WakeMode,
     spawn_peer: &dyn Fn(&[String]) -> io::Result<Child>,
     tag: &str,
+    scratch: &std::path::Path,
 ) -> Result<(Histogram<u64>, u64), BenchError> {
     const T: Transport = Transport::ZeroCopy;
     let bus_config = BusConfig {
@@ -45,7 +46,7 @@ pub(super) fn measure(
             .map(|p| fs::canonicalize(&p).unwrap_or(p)),
         ..BusConfig::default()
     };
-    let out = results_path(tag, T);
+    let out = results_path(scratch, tag, T);
     let _remove_results = RemoveOnDrop(out.clone());
     let mut args = PeerArgs::new(T, wake, config, out.clone());
     args.domain = Some(bus_config.domain.clone());
