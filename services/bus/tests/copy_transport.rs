@@ -315,13 +315,37 @@ fn one_live_publisher_per_topic_and_stale_sockets_are_replaced() {
         }
     }
     assert!(!path.exists(), "the socket is removed with its publisher");
-    // A socket file left by a killed process (bound, nobody listening).
-    std::fs::create_dir_all(path.parent().expect("dir")).expect("dir");
+    // A socket file left by a killed process (bound, nobody listening), in the directory
+    // as the transport makes it.
+    use std::os::unix::fs::{DirBuilderExt, PermissionsExt};
+    let dir = path.parent().expect("dir");
+    std::fs::DirBuilder::new()
+        .recursive(true)
+        .mode(0o700)
+        .create(dir)
+        .expect("dir");
     drop(std::os::unix::net::UnixListener::bind(&path).expect("stale"));
     assert!(path.exists());
-    let _replaced = bus
-        .publisher::<LidarScan>()
-        .expect("replaces the stale socket");
+    {
+        let _replaced = bus
+            .publisher::<LidarScan>()
+            .expect("replaces the stale socket");
+    }
+    // A directory another user may write to (and so could have put a socket of their own
+    // in) is refused, naming it.
+    std::fs::create_dir_all(dir).expect("dir");
+    std::fs::set_permissions(dir, std::fs::Permissions::from_mode(0o777)).expect("chmod");
+    match bus.publisher::<LidarScan>() {
+        Err(e) => {
+            let text = e.to_string();
+            assert!(
+                text.contains(&dir.display().to_string()) && text.contains("mode 777"),
+                "{text}"
+            );
+        }
+        Ok(_) => panic!("a world-writable socket directory was trusted"),
+    }
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]

@@ -25,6 +25,8 @@ pub(crate) struct Link {
     /// Bytes of the message buffer written since the last complete frame.
     touched: usize,
     connected_once: bool,
+    /// A publisher of another user was refused (and said so).
+    refused_once: bool,
 }
 
 /// What a read of the socket gave.
@@ -48,6 +50,7 @@ impl Link {
             len: 0,
             touched: 0,
             connected_once: false,
+            refused_once: false,
         }
     }
 
@@ -72,6 +75,26 @@ impl Link {
         let Ok(stream) = UnixStream::connect(&self.path) else {
             return;
         };
+        match super::sys::peer_uid(stream.as_raw_fd()) {
+            Ok(uid) if uid == super::sys::own_uid() => {}
+            outcome => {
+                // Logged once per link: the attempt repeats while the impostor listens.
+                if !self.refused_once {
+                    tracing::warn!(
+                        "topic {}: refused the publisher on {} ({}): only uid {} is trusted",
+                        self.topic,
+                        self.path.display(),
+                        outcome.map_or_else(
+                            |e| format!("its user cannot be read: {e}"),
+                            |uid| format!("uid {uid}")
+                        ),
+                        super::sys::own_uid()
+                    );
+                    self.refused_once = true;
+                }
+                return;
+            }
+        }
         if let Err(e) = stream.set_nonblocking(true) {
             tracing::warn!(
                 "topic {}: cannot configure the socket {}: {e}",

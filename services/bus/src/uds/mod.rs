@@ -6,6 +6,10 @@
 //! subscriber connects lazily, reads frames into its own preallocated message, and a waiter
 //! polls the subscribers' sockets.
 //!
+//! Only this user's processes take part: the directory is created mode 700 and refused when
+//! another user owns it or may write to it, and each end checks the other's user id
+//! (SO_PEERCRED) and drops a connection from anyone else.
+//!
 //! Only [`frame`], the wire format that `aeos bench transport` shares, is always built; the
 //! transport itself only with the `copy-transport` feature.
 
@@ -26,7 +30,7 @@ mod waiter;
 #[cfg(feature = "copy-transport")]
 pub(crate) use link::Link;
 #[cfg(feature = "copy-transport")]
-pub(crate) use path::{socket_dir, socket_path};
+pub(crate) use path::{own_private_dir, socket_dir, socket_path};
 #[cfg(feature = "copy-transport")]
 pub(crate) use publisher::UdsPublisher;
 #[cfg(feature = "copy-transport")]

@@ -9,7 +9,7 @@ use std::os::unix::net::{UnixListener, UnixStream};
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 
-use super::{frame, socket_dir, socket_path, sys};
+use super::{frame, own_private_dir, socket_dir, socket_path, sys};
 use crate::{BusError, Delivery};
 
 /// Send buffer asked for per subscriber at the least (the kernel default).
@@ -74,7 +74,7 @@ impl UdsPublisher {
             error,
         };
         let dir = socket_dir(domain);
-        std::fs::create_dir_all(&dir).map_err(|e| BusError::Socket {
+        own_private_dir(&dir).map_err(|e| BusError::Socket {
             topic: topic.to_string(),
             path: dir.clone(),
             op: "create the directory of",
@@ -96,7 +96,7 @@ impl UdsPublisher {
         let listener = match UnixListener::bind(&path) {
             // The domain's last other publisher removed the directory just now: once more.
             Err(e) if e.kind() == io::ErrorKind::NotFound => {
-                std::fs::create_dir_all(&dir).and_then(|()| UnixListener::bind(&path))
+                own_private_dir(&dir).and_then(|()| UnixListener::bind(&path))
             }
             bound => bound,
         }
@@ -125,6 +125,7 @@ impl UdsPublisher {
         let mut peers = self.peers.borrow_mut();
         loop {
             match self.listener.accept() {
+                Ok((stream, _)) if !self.same_user(&stream) => {}
                 Ok((stream, _)) => match self.configure(&stream) {
                     Ok(capacity) => peers.push(Peer { stream, capacity }),
                     Err(e) => tracing::warn!(
@@ -143,6 +144,30 @@ impl UdsPublisher {
                     );
                     return;
                 }
+            }
+        }
+    }
+
+    /// Whether the subscriber runs as this user; another user's connection is dropped.
+    fn same_user(&self, stream: &UnixStream) -> bool {
+        match sys::peer_uid(stream.as_raw_fd()) {
+            Ok(uid) if uid == sys::own_uid() => true,
+            Ok(uid) => {
+                tracing::warn!(
+                    "topic {}: refused a subscriber of uid {uid} on {}: only uid {} takes part",
+                    self.topic,
+                    self.path.display(),
+                    sys::own_uid()
+                );
+                false
+            }
+            Err(e) => {
+                tracing::warn!(
+                    "topic {}: refused a subscriber on {} whose user cannot be read: {e}",
+                    self.topic,
+                    self.path.display()
+                );
+                false
             }
         }
     }

@@ -132,3 +132,81 @@ pub(crate) fn wait_writable(fd: RawFd, timeout: Duration) -> io::Result<bool> {
         }
     }
 }
+
+/// The user id of the process at the other end of a connected Unix socket (SO_PEERCRED).
+#[cfg(feature = "copy-transport")]
+pub(crate) fn peer_uid(fd: RawFd) -> io::Result<u32> {
+    // SAFETY: a zeroed ucred is valid; getsockopt writes at most `len` bytes into it.
+    let mut cred: libc::ucred = unsafe { std::mem::zeroed() };
+    let mut len = std::mem::size_of::<libc::ucred>() as libc::socklen_t;
+    // SAFETY: `cred` and `len` outlive the call and `len` is the size of `cred`.
+    let rc = unsafe {
+        libc::getsockopt(
+            fd,
+            libc::SOL_SOCKET,
+            libc::SO_PEERCRED,
+            (&mut cred as *mut libc::ucred).cast(),
+            &mut len,
+        )
+    };
+    if rc != 0 {
+        return Err(io::Error::last_os_error());
+    }
+    Ok(cred.uid)
+}
+
+/// This process's effective user id.
+#[cfg(feature = "copy-transport")]
+pub(crate) fn own_uid() -> u32 {
+    // SAFETY: geteuid has no preconditions and cannot fail.
+    unsafe { libc::geteuid() }
+}
+
+#[cfg(all(test, feature = "copy-transport"))]
+mod tests {
+    use super::*;
+    use std::os::fd::AsRawFd;
+    use std::os::unix::net::{UnixListener, UnixStream};
+
+    /// Run as another user by the test below: connects to the socket it is given.
+    #[test]
+    fn connect_as_told() {
+        if let Some(path) = std::env::var_os("AEOS_TEST_CONNECT_TO") {
+            let _stream = UnixStream::connect(path).expect("connect");
+            std::thread::sleep(std::time::Duration::from_millis(200));
+        }
+    }
+
+    #[test]
+    fn the_peer_of_a_socket_is_named_by_its_user() {
+        let (a, _b) = UnixStream::pair().unwrap();
+        assert_eq!(peer_uid(a.as_raw_fd()).unwrap(), own_uid());
+        if own_uid() != 0 {
+            return; // only root may start a process as another user
+        }
+        use std::os::unix::fs::PermissionsExt;
+        use std::os::unix::process::CommandExt;
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::set_permissions(dir.path(), std::fs::Permissions::from_mode(0o777)).unwrap();
+        let path = dir.path().join("s.sock");
+        let listener = UnixListener::bind(&path).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o777)).unwrap();
+        let nobody = 65534;
+        let mut child = std::process::Command::new(std::env::current_exe().unwrap())
+            .args([
+                "--exact",
+                "uds::sys::tests::connect_as_told",
+                "--test-threads",
+                "1",
+            ])
+            .env("AEOS_TEST_CONNECT_TO", &path)
+            .uid(nobody)
+            .gid(nobody)
+            .stdout(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let (stream, _) = listener.accept().unwrap();
+        assert_eq!(peer_uid(stream.as_raw_fd()).unwrap(), nobody);
+        assert!(child.wait().unwrap().success());
+    }
+}
