@@ -68,12 +68,7 @@ fn ingest_stops_on_sigterm_then_sigcont() {
 #[test]
 fn up_stops_on_sigterm_then_sigcont() {
     let dir = temp_dir();
-    let config = file_in(&dir, "onboard.toml");
-    std::fs::write(
-        &config,
-        "[supervisor]\nstatus_period_s = 0.2\n\n[[services]]\nname = \"ingest\"\n",
-    )
-    .expect("write config");
+    let config = ingest_only_up_config(&dir);
     stops_despite_sigcont(
         "stop_up",
         &["up", "--config", path_str(&config)],

@@ -2,6 +2,7 @@
 //! with backoff, prints a status line per service, and stops them all on Ctrl-C.
 
 mod child;
+mod domain_owner;
 pub mod status_table;
 pub mod wake_latency;
 
@@ -40,6 +41,7 @@ pub fn run_with(
     bus_config: BusConfig,
     mut progress: Progress<'_>,
 ) -> anyhow::Result<ExitCode> {
+    let _owner = domain_owner::DomainOwner::claim(&bus_config.domain)?;
     let exe = std::env::current_exe()?;
     let _wake_latency = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us);
     let mut children: Vec<SupervisedChild> = config

@@ -273,6 +273,19 @@ pub fn file_in(dir: &tempfile::TempDir, name: &str) -> PathBuf {
     dir.path().join(name)
 }
 
+/// An `aeos up` configuration in `dir` that supervises ingest alone, with a status line
+/// every 0.2 s.
+#[allow(dead_code)]
+pub fn ingest_only_up_config(dir: &tempfile::TempDir) -> PathBuf {
+    let config = file_in(dir, "onboard.toml");
+    std::fs::write(
+        &config,
+        "[supervisor]\nstatus_period_s = 0.2\n\n[[services]]\nname = \"ingest\"\n",
+    )
+    .expect("write config");
+    config
+}
+
 /// Replays `generated` at full speed through an ingest process into a recorder of `topics`,
 /// then stops ingest (which releases its last, partial scan) and the recorder. `expected`
 /// are the recorder's message counts before and after ingest's stop. Returns the recorder's

@@ -143,9 +143,10 @@ impl BusConfig {
         env
     }
 
-    /// The shared-memory file prefix of this domain.
-    pub fn prefix(&self) -> String {
-        format!("{}_", self.domain)
+    /// The shared-memory file prefix of this domain, which carries this user's key
+    /// ([`crate::user_space`]).
+    pub fn prefix(&self) -> Result<String, crate::BusError> {
+        Ok(crate::user_space::user_space()?.prefix(&self.domain))
     }
 }
 

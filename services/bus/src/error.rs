@@ -3,6 +3,13 @@
 pub enum BusError {
     #[error("domain name {domain:?} is not usable as a shared-memory prefix: {reason}")]
     InvalidDomain { domain: String, reason: String },
+    #[error("this user's bus space: {reason}")]
+    UserSpace { reason: String },
+    #[error("{}: belongs to uid {owner}, not to this user: another user made a file of this domain's name; remove it (as root) or use another domain", path.display())]
+    ForeignFile {
+        path: std::path::PathBuf,
+        owner: u32,
+    },
     #[error("iceoryx2 config file {path}: {reason}")]
     Config { path: String, reason: String },
     #[error("cannot create the iceoryx2 node {name:?}: {reason}")]

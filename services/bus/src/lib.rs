@@ -22,11 +22,13 @@ mod config;
 mod dynamic;
 mod error;
 mod node;
+pub mod private_dir;
 mod publisher;
 mod status;
 pub mod stop;
 mod subscriber;
 pub mod uds;
+pub mod user_space;
 mod waiter;
 
 pub use clock::{monotonic_ns, sleep_until};

@@ -34,6 +34,7 @@ impl Bus {
         }
         stop::install();
         let iceoryx2 = iceoryx2_config(&config)?;
+        refuse_foreign_files(&config)?;
         let removed = remove_dead_nodes(&iceoryx2);
         if removed > 0 {
             tracing::info!(
@@ -53,6 +54,7 @@ impl Bus {
                 name: name.to_string(),
                 reason: reason(e),
             })?;
+        close_management_segment(&config);
         Ok(Bus {
             node,
             config,
@@ -79,7 +81,7 @@ impl Bus {
     pub fn subscriber<T: Message>(&self) -> Result<Subscriber<T>, BusError> {
         #[cfg(feature = "copy-transport")]
         if self.copies::<T>() {
-            return Ok(Subscriber::create_copy(&self.config.domain));
+            return Subscriber::create_copy(&self.config.domain);
         }
         Subscriber::create(self.open_pubsub::<T>()?, self.open_event(T::TOPIC)?)
     }
@@ -148,7 +150,9 @@ impl Bus {
 
     /// Shared-memory files of a domain still present in `/dev/shm` (none after a clean stop).
     pub fn shared_memory_files(config: &BusConfig) -> Vec<PathBuf> {
-        let prefix = config.prefix();
+        let Ok(prefix) = config.prefix() else {
+            return Vec::new();
+        };
         let Ok(entries) = std::fs::read_dir("/dev/shm") else {
             return Vec::new();
         };
@@ -192,7 +196,9 @@ impl Bus {
             }
             // The copy transport's socket directory, once its publishers are gone.
             #[cfg(feature = "copy-transport")]
-            let _ = std::fs::remove_dir(crate::uds::socket_dir(&config.domain));
+            if let Ok(dir) = crate::uds::socket_dir(&config.domain) {
+                let _ = std::fs::remove_dir(dir);
+            }
         }
         Ok(Self::shared_memory_files(config))
     }
@@ -238,11 +244,60 @@ fn iceoryx2_config(config: &BusConfig) -> Result<Config, BusError> {
         None => Config::default(),
     };
     iceoryx2.global.prefix =
-        FileName::new(config.prefix().as_bytes()).map_err(|e| BusError::InvalidDomain {
+        FileName::new(config.prefix()?.as_bytes()).map_err(|e| BusError::InvalidDomain {
             domain: config.domain.clone(),
             reason: reason(e),
         })?;
+    let root = crate::user_space::user_space()?.iceoryx2_root();
+    let root_text = format!("{}/", root.display());
+    let root_path =
+        iceoryx2::prelude::Path::new(root_text.as_bytes()).map_err(|e| BusError::UserSpace {
+            reason: format!(
+                "{root_text} is not usable as iceoryx2's root path: {}",
+                reason(e)
+            ),
+        })?;
+    iceoryx2.global.set_root_path(&root_path);
     Ok(iceoryx2)
+}
+
+/// A file of this domain's names that another user made is refused before iceoryx2 opens
+/// it (they could only have made it after seeing the name earlier this boot).
+fn refuse_foreign_files(config: &BusConfig) -> Result<(), BusError> {
+    use std::os::unix::fs::MetadataExt;
+    let own = crate::private_dir::own_uid();
+    for path in Bus::shared_memory_files(config) {
+        if let Ok(meta) = std::fs::symlink_metadata(&path) {
+            if meta.uid() != own {
+                return Err(BusError::ForeignFile {
+                    path,
+                    owner: meta.uid(),
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// iceoryx2 leaves the domain's node-management segment writable by every user (mode 666),
+/// and 8 bytes written into it make every later start fail; this user alone needs it.
+fn close_management_segment(config: &BusConfig) {
+    use std::os::unix::fs::PermissionsExt;
+    for path in Bus::shared_memory_files(config) {
+        let is_management = path
+            .file_name()
+            .is_some_and(|n| n.to_string_lossy().ends_with(".global_mgmt"));
+        if !is_management {
+            continue;
+        }
+        let open = std::fs::metadata(&path).map(|m| m.permissions().mode() & 0o077 != 0);
+        if open.unwrap_or(false) {
+            if let Err(e) = std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600))
+            {
+                tracing::warn!("cannot make {} private: {e}", path.display());
+            }
+        }
+    }
 }
 
 fn remove_dead_nodes(iceoryx2: &Config) -> usize {

@@ -71,8 +71,8 @@ impl<T: Message> Subscriber<T> {
 
     /// A subscriber of the copy transport; it connects to the topic's socket lazily.
     #[cfg(feature = "copy-transport")]
-    pub(crate) fn create_copy(domain: &str) -> Self {
-        Self::with_port(Port::Copy(UdsSubscriber::create(domain)))
+    pub(crate) fn create_copy(domain: &str) -> Result<Self, BusError> {
+        Ok(Self::with_port(Port::Copy(UdsSubscriber::create(domain)?)))
     }
 
     fn with_port(port: Port<T>) -> Self {

@@ -299,8 +299,10 @@ fn a_restarted_publisher_is_reconnected_to() {
 fn one_live_publisher_per_topic_and_stale_sockets_are_replaced() {
     let domain = DomainGuard(config("taken", Delivery::Realtime));
     let bus = Bus::open(domain.0.clone(), "taken_test").expect("bus");
-    let path =
-        std::path::PathBuf::from(format!("/tmp/aeos-{}-uds/lidar_scan.sock", domain.0.domain));
+    let path = aeos_bus::user_space::user_space()
+        .expect("user space")
+        .socket_dir(&domain.0.domain)
+        .join("lidar_scan.sock");
     {
         let _first = bus.publisher::<LidarScan>().expect("publisher");
         assert!(path.exists());

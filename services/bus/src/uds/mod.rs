@@ -28,9 +28,11 @@ mod subscriber;
 mod waiter;
 
 #[cfg(feature = "copy-transport")]
+pub(crate) use crate::private_dir::own_private_dir;
+#[cfg(feature = "copy-transport")]
 pub(crate) use link::Link;
 #[cfg(feature = "copy-transport")]
-pub(crate) use path::{own_private_dir, socket_dir, socket_path};
+pub(crate) use path::{socket_dir, socket_path};
 #[cfg(feature = "copy-transport")]
 pub(crate) use publisher::UdsPublisher;
 #[cfg(feature = "copy-transport")]

@@ -1,44 +1,18 @@
-//! Where the sockets of a domain live, and making sure nobody else controls that place.
+//! Where the sockets of a domain live.
 
-use std::io;
-use std::os::unix::fs::{DirBuilderExt, MetadataExt, PermissionsExt};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-/// `/tmp/aeos-<domain>-uds`: the directory of a domain's topic sockets (a fixed place, not
-/// `$TMPDIR`, so that every process of the domain finds it).
-pub(crate) fn socket_dir(domain: &str) -> PathBuf {
-    PathBuf::from(format!("/tmp/aeos-{domain}-uds"))
+use crate::BusError;
+
+/// The directory of a domain's topic sockets, in this user's private directory
+/// ([`crate::user_space`]), where every process of the user finds it.
+pub(crate) fn socket_dir(domain: &str) -> Result<PathBuf, BusError> {
+    Ok(crate::user_space::user_space()?.socket_dir(domain))
 }
 
 /// The socket of a topic: its name with `/` replaced by `_`, e.g. `lidar_scan.sock`.
-pub(crate) fn socket_path(domain: &str, topic: &str) -> PathBuf {
-    socket_dir(domain).join(format!("{}.sock", topic.replace('/', "_")))
-}
-
-/// Creates `dir` readable and writable by this user alone, or checks that the one already
-/// there is so: a directory another user owns or may write to (they could have put a
-/// socket of their own in it) is refused, with its owner and mode named.
-pub(crate) fn own_private_dir(dir: &Path) -> io::Result<()> {
-    match std::fs::DirBuilder::new().mode(0o700).create(dir) {
-        Ok(()) => return Ok(()),
-        Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {}
-        Err(e) => return Err(e),
-    }
-    let meta = std::fs::symlink_metadata(dir)?;
-    let own = super::sys::own_uid();
-    let mode = meta.permissions().mode() & 0o7777;
-    if !meta.is_dir() || meta.uid() != own || mode & 0o077 != 0 {
-        return Err(io::Error::new(
-            io::ErrorKind::PermissionDenied,
-            format!(
-                "{} is {} of uid {} with mode {mode:o}: only a directory of uid {own} with mode 700 is trusted; remove it",
-                dir.display(),
-                if meta.is_dir() { "a directory" } else { "not a directory" },
-                meta.uid()
-            ),
-        ));
-    }
-    Ok(())
+pub(crate) fn socket_path(domain: &str, topic: &str) -> Result<PathBuf, BusError> {
+    Ok(socket_dir(domain)?.join(format!("{}.sock", topic.replace('/', "_"))))
 }
 
 #[cfg(test)]
@@ -47,36 +21,16 @@ mod tests {
 
     #[test]
     fn a_topic_has_one_socket_per_domain() {
-        assert_eq!(
-            socket_path("aeos", "lidar/scan"),
-            PathBuf::from("/tmp/aeos-aeos-uds/lidar_scan.sock")
+        let path = socket_path("aeos", "lidar/scan").unwrap();
+        assert!(
+            path.ends_with("uds-aeos/lidar_scan.sock"),
+            "{}",
+            path.display()
         );
         assert_ne!(
-            socket_path("a", "imu"),
-            socket_path("b", "imu"),
+            socket_path("a", "imu").unwrap(),
+            socket_path("b", "imu").unwrap(),
             "domains are apart"
         );
-    }
-
-    #[test]
-    fn only_a_private_directory_of_this_user_is_trusted() {
-        let root = tempfile::tempdir().unwrap();
-        let dir = root.path().join("uds");
-        own_private_dir(&dir).unwrap();
-        let mode = std::fs::metadata(&dir).unwrap().permissions().mode() & 0o777;
-        assert_eq!(mode, 0o700);
-        own_private_dir(&dir).unwrap();
-        // Another user could write into it: refused.
-        std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o777)).unwrap();
-        let err = own_private_dir(&dir).unwrap_err().to_string();
-        assert!(
-            err.contains("mode 777") && err.contains("remove it"),
-            "{err}"
-        );
-        // A symbolic link in its place: refused, not followed.
-        let link = root.path().join("link");
-        std::os::unix::fs::symlink(root.path(), &link).unwrap();
-        let err = own_private_dir(&link).unwrap_err().to_string();
-        assert!(err.contains("not a directory"), "{err}");
     }
 }

@@ -66,14 +66,14 @@ impl UdsPublisher {
         delivery: Delivery,
         max_block: Duration,
     ) -> Result<Self, BusError> {
-        let path = socket_path(domain, topic);
+        let path = socket_path(domain, topic)?;
         let error = |op: &'static str, error: io::Error| BusError::Socket {
             topic: topic.to_string(),
             path: path.clone(),
             op,
             error,
         };
-        let dir = socket_dir(domain);
+        let dir = socket_dir(domain)?;
         own_private_dir(&dir).map_err(|e| BusError::Socket {
             topic: topic.to_string(),
             path: dir.clone(),

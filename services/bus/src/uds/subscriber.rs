@@ -19,14 +19,14 @@ pub(crate) struct UdsSubscriber<T: Message> {
 
 impl<T: Message> UdsSubscriber<T> {
     /// A subscriber of `T`'s topic in `domain`; it connects on its first receive or wait.
-    pub(crate) fn create(domain: &str) -> Self {
-        let mut link = Link::new(T::TOPIC, socket_path(domain, T::TOPIC));
+    pub(crate) fn create(domain: &str) -> Result<Self, BusError> {
+        let mut link = Link::new(T::TOPIC, socket_path(domain, T::TOPIC)?);
         link.connect_if_due();
-        Self {
+        Ok(Self {
             link: Arc::new(Mutex::new(link)),
             message: RefCell::new(bytemuck::zeroed_box()),
             dirty: Cell::new(0),
-        }
+        })
     }
 
     /// Calls `on_message` with the next whole message, if the socket has one.

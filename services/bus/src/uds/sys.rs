@@ -155,12 +155,8 @@ pub(crate) fn peer_uid(fd: RawFd) -> io::Result<u32> {
     Ok(cred.uid)
 }
 
-/// This process's effective user id.
 #[cfg(feature = "copy-transport")]
-pub(crate) fn own_uid() -> u32 {
-    // SAFETY: geteuid has no preconditions and cannot fail.
-    unsafe { libc::geteuid() }
-}
+pub(crate) use crate::private_dir::own_uid;
 
 #[cfg(all(test, feature = "copy-transport"))]
 mod tests {
