@@ -6,6 +6,7 @@
 mod affinity;
 mod commands;
 mod onboard_config;
+mod out_dir;
 mod plots;
 mod services;
 mod supervisor;

@@ -154,8 +154,7 @@ pub fn run_with_stress(
         scans,
         log_seconds,
     };
-    std::fs::create_dir_all(&args.report)
-        .with_context(|| format!("cannot create {}", args.report.display()))?;
+    crate::out_dir::prepare(&args.report, "--report")?;
     let runs = args.transport.runs();
     let mut reports = Vec::new();
     for &transport in runs {

@@ -37,6 +37,7 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
         .iter()
         .map(|p| p.parse().map_err(|e| anyhow::anyhow!("--policies: {e}")))
         .collect::<anyhow::Result<_>>()?;
+    crate::out_dir::prepare(run.out, "--out")?;
     let flights = kinds.len() * policies.len() * run.seeds.len();
     let bar = indicatif::ProgressBar::new(flights as u64);
     let mut cells = vec![vec![Cell::default(); policies.len()]; kinds.len()];
@@ -101,7 +102,6 @@ pub fn run(config: &OnboardConfig, run: &PoliciesRun<'_>) -> anyhow::Result<Exit
     for reason in &skipped {
         println!("left out: {reason}");
     }
-    std::fs::create_dir_all(run.out)?;
     let json: Vec<serde_json::Value> = summaries
         .iter()
         .map(|(seed, s)| serde_json::json!({ "seed": seed, "summary": s }))

@@ -84,6 +84,7 @@ fn write_times(path: &Path, times_s: &[f64]) -> anyhow::Result<()> {
 /// Runs ingest over a recorded flight in log-time order, as `aeos lio` does, without LIO.
 pub fn run(args: ExportScansArgs) -> anyhow::Result<ExitCode> {
     let log = FlightLog::open(&args.file)?;
+    crate::out_dir::prepare(&args.out, "--out")?;
     let scans_dir = args.out.join("scans");
     std::fs::create_dir_all(&scans_dir)
         .with_context(|| format!("cannot create {}", scans_dir.display()))?;

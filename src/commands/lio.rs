@@ -9,7 +9,6 @@ use aeos_sim::motion::{write_tum, TumSample};
 use aeos_types::{
     GroundTruth, LidarPacket, MessageKind, NoClock, RawEncoder, RawImu, RigidTransform,
 };
-use anyhow::Context;
 use clap::Args;
 
 use crate::commands::log_sensor::SensorOverride;
@@ -33,8 +32,7 @@ pub struct LioArgs {
 /// Runs ingest and LIO over a recorded flight in log-time order, like the pipeline would.
 pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     let log = FlightLog::open(&args.file)?;
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    crate::out_dir::prepare(&args.out, "--out")?;
     let sensor = args.sensor.resolve(&log)?;
     let (config, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let mut chain = OdometryChain::new(IngestConfig::default(), config.lio.to_config(&sensor)?)?;

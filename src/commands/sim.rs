@@ -157,8 +157,7 @@ pub fn run(command: SimCommand) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         SimCommand::Pictures { scene, out, seed } => {
-            std::fs::create_dir_all(&out)
-                .with_context(|| format!("cannot create {}", out.display()))?;
+            crate::out_dir::prepare(&out, "--out")?;
             let kinds = scene_kinds(scene.as_slice())?;
             for kind in kinds {
                 pictures(kind, seed, &out)?;
@@ -262,10 +261,7 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
     if !(duration > 0.0) {
         anyhow::bail!("--duration must be positive, got {duration}");
     }
-    if let Some(parent) = args.out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
+    crate::out_dir::prepare_file(&args.out, "--out")?;
     let options = WriterOptions {
         sensor: Some(sensor.clone()),
         ..WriterOptions::default()

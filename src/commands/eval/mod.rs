@@ -152,8 +152,7 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
         println!("{} flights, {seconds:.0} flight-seconds", all.len());
         return Ok(ExitCode::SUCCESS);
     }
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    crate::out_dir::prepare(&args.out, "--out")?;
 
     if args.report_only {
         let (done, exact) = jobs::cached_any_binary(&args.out, &all)?;

@@ -56,8 +56,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         .parse()
         .map_err(|e| anyhow::anyhow!("--policy: {e}"))?;
     let scene_name = args.flight.plan().scene_name();
-    std::fs::create_dir_all(&args.out)
-        .with_context(|| format!("cannot create {}", args.out.display()))?;
+    crate::out_dir::prepare(&args.out, "--out")?;
     let log = args.out.join("flight.mcap");
     let (config, config_path) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let sensor = args.flight.sensor_model(&config.sensor)?;
