@@ -69,9 +69,9 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
     let split = root.path().join("split");
     train(&split, &["--max-updates", "1"]);
     assert_eq!(rows(&split).len(), 2, "stopped after one update");
+    // The run's settings come from its args.json: --resume alone goes on.
     let status = Command::new(env!("CARGO_BIN_EXE_aeos"))
-        .args(RUN)
-        .arg("--resume")
+        .args(["train", "--checkpoint-every", "1", "--resume"])
         .arg(&split)
         .env("RUST_LOG", "warn")
         .status()
@@ -84,14 +84,19 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
         "the same weights, bit for bit"
     );
 
-    // Another run's settings are refused, and so is a corrupt checkpoint, by name.
+    // A checkpoint of other settings than the run's is refused, and so is a corrupt one,
+    // by name.
+    let kept = split.join("args.json");
+    let settings = std::fs::read_to_string(&kept).expect("args.json");
+    std::fs::write(&kept, settings.replace("road-tunnel", "building")).expect("write");
     let other = Command::new(env!("CARGO_BIN_EXE_aeos"))
-        .args(["train", "--scenes", "building", "--steps", "45", "--resume"])
+        .args(["train", "--resume"])
         .arg(&split)
         .output()
         .expect("aeos train runs");
     assert!(!other.status.success());
     assert!(String::from_utf8_lossy(&other.stderr).contains("another run's settings"));
+    std::fs::write(&kept, settings).expect("write back");
     let checkpoint = split.join("checkpoint.bin");
     let bytes = std::fs::read(&checkpoint).expect("checkpoint");
     std::fs::write(&checkpoint, &bytes[..bytes.len() / 2]).expect("truncate");

@@ -1,6 +1,8 @@
 //! `learning_curve.png`: four panels against environment steps, from `train.csv`: the
-//! reward per step and its two terms, the policy's sigma, the critic's loss, and the
-//! update's approximate KL.
+//! reward per step and its two terms, the policy's mean |action| and sigma, the critic's
+//! loss, and the update's approximate KL. Each update's value is drawn faint, and over it
+//! the mean of the last [`SMOOTHING`] updates: the updates take the scenes in turn, so the
+//! raw values jump with the scene.
 
 use std::path::Path;
 
@@ -8,6 +10,10 @@ use anyhow::Context;
 use plotters::prelude::*;
 
 use crate::plots::{axis, draw_png, ticks, titled};
+
+/// Updates in the trailing mean: a multiple of the usual cycles through the scenes (1, 2,
+/// 3, 4 or 6 updates).
+const SMOOTHING: usize = 12;
 
 /// A panel's axis label and its series: (column, legend, colour).
 type Panel<'a> = (&'a str, &'a [(usize, &'a str, RGBColor)]);
@@ -48,6 +54,7 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
         "mean_reward",
         "mean_exploration",
         "mean_odometry",
+        "mean_abs_action",
         "sigma",
         "value_loss",
         "approx_kl",
@@ -65,17 +72,22 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
             ],
         ),
         (
-            "policy sigma [rad/s]",
-            &[(4, "sigma", RGBColor(44, 160, 44))],
+            "rotor command [rad/s]",
+            &[
+                (4, "mean |action|", RGBColor(23, 190, 207)),
+                (5, "sigma", RGBColor(44, 160, 44)),
+            ],
         ),
-        ("critic loss", &[(5, "value loss", RGBColor(148, 103, 189))]),
-        ("approximate KL", &[(6, "KL", RGBColor(255, 127, 14))]),
+        ("critic loss", &[(6, "value loss", RGBColor(148, 103, 189))]),
+        ("approximate KL", &[(7, "KL", RGBColor(255, 127, 14))]),
     ];
     draw_png(png, (1400, 900), |root| {
         let rest = titled(
             root,
             "Training of the cost map (PPO through the MPC)",
-            "one point per update, against environment steps (0.1 s control periods)",
+            &format!(
+                "faint: each update; bold: mean of the last {SMOOTHING} updates; against environment steps (0.1 s control periods)"
+            ),
         )?;
         let areas = rest.split_evenly((2, 2));
         for (area, (label, series)) in areas.iter().zip(panels) {
@@ -95,22 +107,28 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
                 .build_cartesian_2d(0.0..steps_max, (lo - pad)..(hi + pad))?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&|v| format!("{}k", (v / 1000.0).round()))
                 .x_desc("environment steps")
                 .y_desc(label)
                 .label_style(ticks())
                 .axis_desc_style(axis())
                 .draw()?;
             for &(k, name, colour) in series {
-                let points = c[0]
-                    .iter()
-                    .zip(&c[k])
-                    .filter(|(_, v)| v.is_finite())
-                    .map(|(&s, &v)| (s, v));
+                let raw = || {
+                    c[0].iter()
+                        .zip(&c[k])
+                        .filter(|(_, v)| v.is_finite())
+                        .map(|(&s, &v)| (s, v))
+                };
+                chart.draw_series(LineSeries::new(raw(), colour.mix(0.3).stroke_width(1)))?;
                 chart
-                    .draw_series(LineSeries::new(points, colour.stroke_width(2)))?
+                    .draw_series(LineSeries::new(
+                        trailing_mean(&raw().collect::<Vec<_>>()),
+                        colour.stroke_width(3),
+                    ))?
                     .label(name)
                     .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2))
+                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
                     });
             }
             chart
@@ -122,4 +140,33 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
         }
         Ok(())
     })
+}
+
+/// Each point's value replaced by the mean of it and the [`SMOOTHING`] - 1 before it.
+fn trailing_mean(points: &[(f64, f64)]) -> Vec<(f64, f64)> {
+    points
+        .iter()
+        .enumerate()
+        .map(|(i, &(x, _))| {
+            let window = &points[(i + 1).saturating_sub(SMOOTHING)..=i];
+            let mean = window.iter().map(|&(_, v)| v).sum::<f64>() / window.len() as f64;
+            (x, mean)
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_trailing_mean_flattens_a_cycle_through_the_scenes() {
+        let cycle = [0.3, 0.45, 0.4];
+        let points: Vec<(f64, f64)> = (0..36).map(|i| (i as f64, cycle[i % 3])).collect();
+        let smooth = trailing_mean(&points);
+        assert_eq!(smooth[0], (0.0, 0.3));
+        for &(_, v) in &smooth[SMOOTHING - 1..] {
+            assert!((v - 0.38333333333333336).abs() < 1e-12, "{v}");
+        }
+    }
 }

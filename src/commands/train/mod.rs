@@ -11,6 +11,7 @@
 
 mod curve;
 mod record;
+mod run_args;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -92,9 +93,31 @@ const TRAIN_MAPPING: OutputMapping = OutputMapping {
 const INITIAL_LOG_SIGMA: f64 = 0.0;
 const CRITIC_HIDDEN: usize = 64;
 
-pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
+pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
     let out = args.resume.clone().unwrap_or_else(|| args.out.clone());
-    std::fs::create_dir_all(&out).with_context(|| format!("cannot create {}", out.display()))?;
+    crate::out_dir::prepare(
+        &out,
+        if args.resume.is_some() {
+            "--resume"
+        } else {
+            "--out"
+        },
+    )?;
+    let kept = if args.resume.is_some() {
+        run_args::RunArgs::load(&out)?
+    } else {
+        None
+    };
+    let kept_before = kept.is_some();
+    if let Some(kept) = kept {
+        if kept != run_args::RunArgs::of(&args) {
+            tracing::info!(
+                "--resume {}: the run's own settings (args.json), not the flags given",
+                out.display()
+            );
+        }
+        kept.apply(&mut args);
+    }
     let settings = EvalSettings::load(&args.settings)?;
     let (onboard, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let sensor = aeos_types::SensorModel::preset(&args.sensor)
@@ -186,6 +209,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
             .restore(&checkpoint, &run_description)
             .with_context(|| format!("--resume from {}", checkpoint_path.display()))?;
         record::truncate_csv(&out.join("train.csv"), trainer.updates)?;
+        if !kept_before {
+            // A run from before args.json: its flags are now checked against the checkpoint.
+            run_args::RunArgs::of(&args).save(&out)?;
+        }
         tracing::info!(
             updates = trainer.updates,
             env_steps = trainer.env_steps,
@@ -194,6 +221,7 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
         );
     } else {
         std::fs::write(out.join("run.txt"), &run_description)?;
+        run_args::RunArgs::of(&args).save(&out)?;
         record::start_csv(&out.join("train.csv"))?;
     }
 
@@ -241,8 +269,10 @@ pub fn run(args: TrainArgs) -> anyhow::Result<ExitCode> {
     }
     bar.finish_and_clear();
     if trainer.updates == updates_at_start {
-        // A finished run resumed, or --max-updates 0: the weights again, from the checkpoint.
+        // A finished run resumed, or --max-updates 0: the weights and the curve again, from
+        // the checkpoint and the CSV.
         record::write_weights(&out, &trainer, &run_description)?;
+        curve::draw(&out.join("train.csv"), &out.join("learning_curve.png"))?;
     }
     println!(
         "{} updates, {} environment steps; wrote {}",
