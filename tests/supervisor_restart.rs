@@ -1,5 +1,6 @@
 //! (b) `kill -9` of a service under `aeos up`: it is restarted, the others keep running, the
-//! lost scans show as a sequence gap, and a clean stop leaves no shared memory behind.
+//! lost scans show as a sequence gap, the run reports the fault and exits 4, and a clean
+//! stop leaves no shared memory behind.
 
 mod common;
 
@@ -93,10 +94,17 @@ fn a_killed_service_is_restarted_and_its_gap_reported() {
     up.signal(libc::SIGINT);
     let status = up.wait(Duration::from_secs(30));
     let stdout = up.stdout_text();
-    assert!(
-        status.success(),
-        "aeos up failed:\n{stdout}\n{}",
+    // The run had a fault: it says so, and its exit code is not 0.
+    assert_eq!(
+        status.code(),
+        Some(4),
+        "aeos up:\n{stdout}\n{}",
         up.stderr_text()
+    );
+    assert!(stdout.contains("[up] 1 fault(s):"), "{stdout}");
+    assert!(
+        stdout.contains("ingest exited (signal 9) at ") && stdout.contains("running again"),
+        "{stdout}"
     );
     assert!(stdout.contains("no shared memory left"), "{stdout}");
     assert!(Bus::shared_memory_files(&domain.config).is_empty());

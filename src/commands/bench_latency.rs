@@ -293,8 +293,11 @@ fn run_one(
         s.stop();
         applied
     });
-    ran?;
+    let outcome = ran?;
     bar.finish_and_clear();
+    for fault in &outcome.faults {
+        tracing::warn!("a stage faulted during the measurement, which includes it: {fault}");
+    }
 
     let period_us = if args.max {
         None

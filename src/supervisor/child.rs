@@ -7,6 +7,26 @@ use aeos_bus::BusConfig;
 
 use crate::onboard_config::{ServiceEntry, SupervisorConfig};
 
+/// A service that ended when it was not told to: when (s since the supervisor started),
+/// how, and how long until it ran again.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Fault {
+    pub service: String,
+    pub at_s: f64,
+    pub exit: String,
+    pub restarted_after_s: Option<f64>,
+}
+
+impl std::fmt::Display for Fault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} {} at {:.1} s", self.service, self.exit, self.at_s)?;
+        match self.restarted_after_s {
+            Some(after) => write!(f, ", running again {after:.2} s later"),
+            None => write!(f, ", not running again"),
+        }
+    }
+}
+
 /// One supervised process and its restart state.
 pub struct SupervisedChild {
     pub name: String,
@@ -19,6 +39,9 @@ pub struct SupervisedChild {
     crashes_in_a_row: u32,
     restart_at: Option<Instant>,
     pub last_exit: Option<String>,
+    pub faults: Vec<Fault>,
+    exited_at: Option<Instant>,
+    supervisor_started: Instant,
     finishes_run: bool,
     backoff_initial: Duration,
     backoff_max: Duration,
@@ -52,6 +75,9 @@ impl SupervisedChild {
             crashes_in_a_row: 0,
             restart_at: None,
             last_exit: None,
+            faults: Vec::new(),
+            exited_at: None,
+            supervisor_started: Instant::now(),
             finishes_run: entry.finishes_run,
             backoff_initial: Duration::from_millis(supervisor.restart_backoff_initial_ms),
             backoff_max: Duration::from_millis(supervisor.restart_backoff_max_ms),
@@ -84,6 +110,10 @@ impl SupervisedChild {
         match spawned {
             Ok(child) => {
                 tracing::info!("{}: started, pid {}", self.name, child.id());
+                if let (Some(exited), Some(fault)) = (self.exited_at.take(), self.faults.last_mut())
+                {
+                    fault.restarted_after_s = Some(exited.elapsed().as_secs_f64());
+                }
                 self.process = Some(child);
                 self.started = Instant::now();
                 self.restart_at = None;
@@ -119,6 +149,13 @@ impl SupervisedChild {
                         self.name,
                         self.started.elapsed().as_secs_f64()
                     );
+                    self.faults.push(Fault {
+                        service: self.name.clone(),
+                        at_s: self.supervisor_started.elapsed().as_secs_f64(),
+                        exit: format!("exited ({how})"),
+                        restarted_after_s: None,
+                    });
+                    self.exited_at.get_or_insert_with(Instant::now);
                     self.last_exit = Some(how);
                     self.process = None;
                     self.schedule_restart();

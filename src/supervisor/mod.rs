@@ -14,6 +14,7 @@ use aeos_bus::{Bus, BusConfig, Wake};
 use aeos_types::ServiceStatus;
 
 use crate::onboard_config::OnboardConfig;
+pub use child::Fault;
 use child::SupervisedChild;
 pub use status_table::StatusTable;
 pub use wake_latency::CpuWakeLatency;
@@ -27,12 +28,45 @@ pub enum Progress<'a> {
     Callback(&'a mut dyn FnMut(&StatusTable)),
 }
 
+/// The exit code of a run in which a service ended unasked (and was restarted).
+pub const EXIT_FAULTED: u8 = 4;
+/// The exit code of a run that left shared memory behind.
+pub const EXIT_SHARED_MEMORY_LEFT: u8 = 3;
+
+/// How a supervised run ended.
+pub struct Outcome {
+    /// False when shared memory of the domain was left behind.
+    pub clean: bool,
+    /// Every service exit that was not asked for, in order.
+    pub faults: Vec<Fault>,
+}
+
+impl Outcome {
+    /// 0, or [`EXIT_FAULTED`] after a fault, or [`EXIT_SHARED_MEMORY_LEFT`].
+    pub fn exit_code(&self) -> ExitCode {
+        if !self.faults.is_empty() {
+            ExitCode::from(EXIT_FAULTED)
+        } else if !self.clean {
+            ExitCode::from(EXIT_SHARED_MEMORY_LEFT)
+        } else {
+            ExitCode::SUCCESS
+        }
+    }
+}
+
 pub fn run(
     config: &OnboardConfig,
     config_path: Option<&Path>,
     bus_config: BusConfig,
 ) -> anyhow::Result<ExitCode> {
-    run_with(config, config_path, bus_config, Progress::Lines)
+    let outcome = run_with(config, config_path, bus_config, Progress::Lines)?;
+    if !outcome.faults.is_empty() {
+        println!("[up] {} fault(s):", outcome.faults.len());
+        for fault in &outcome.faults {
+            println!("[up]   {fault}");
+        }
+    }
+    Ok(outcome.exit_code())
 }
 
 pub fn run_with(
@@ -40,7 +74,7 @@ pub fn run_with(
     config_path: Option<&Path>,
     bus_config: BusConfig,
     mut progress: Progress<'_>,
-) -> anyhow::Result<ExitCode> {
+) -> anyhow::Result<Outcome> {
     let _owner = domain_owner::DomainOwner::claim(&bus_config.domain)?;
     let exe = std::env::current_exe()?;
     let _wake_latency = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us);
@@ -113,19 +147,22 @@ pub fn run_with(
             Progress::Callback(tick) => tick(&table),
         }
     }
+    let mut faults: Vec<Fault> = children.iter().flat_map(|c| c.faults.clone()).collect();
+    faults.sort_by(|a, b| a.at_s.total_cmp(&b.at_s));
     let left = Bus::close_domain(&bus_config)?;
     if left.is_empty() {
-        if !matches!(progress, Progress::Lines) {
-            return Ok(ExitCode::SUCCESS);
+        if matches!(progress, Progress::Lines) {
+            println!(
+                "[up] stopped; no shared memory left in domain {}",
+                bus_config.domain
+            );
         }
-        println!(
-            "[up] stopped; no shared memory left in domain {}",
-            bus_config.domain
-        );
-        Ok(ExitCode::SUCCESS)
     } else {
         let names: Vec<String> = left.iter().map(|p| p.display().to_string()).collect();
         tracing::warn!("shared memory left after shutdown: {}", names.join(", "));
-        Ok(ExitCode::from(3))
     }
+    Ok(Outcome {
+        clean: left.is_empty(),
+        faults,
+    })
 }

@@ -182,6 +182,7 @@ pub fn trajectory_plot(
         dropped: 0,
         mean_rotor_speed_rad_s: m.mean_abs_rotor_speed_rad_s,
         latency_us: BTreeMap::new(),
+        faults: Vec::new(),
     };
     crate::commands::fly::plots::trajectory(&series, &summary, path)
 }

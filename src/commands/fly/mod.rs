@@ -73,7 +73,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         "processes"
     };
     bar.set_message(format!("{scene_name} {policy} {}", mode));
-    if args.lockstep {
+    let faults = if args.lockstep {
         let ignored = config.set_but_ignored_by_lockstep();
         if !ignored.is_empty() {
             tracing::warn!(
@@ -92,6 +92,7 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
             args.initial_rotor_speed,
         )?;
         lockstep::fly(setup, &log, &bar)?;
+        Vec::new()
     } else {
         let base: toml::Table = match &config_path {
             Some(path) => {
@@ -114,8 +115,8 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
             motion: args.flight.motion.clone(),
             human_like: args.flight.human_like,
         };
-        processes::fly(setup, &args.out, &log, &bar)?;
-    }
+        processes::fly(setup, &args.out, &log, &bar)?
+    };
     bar.finish_and_clear();
 
     let labels = report::Labels {
@@ -124,7 +125,8 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         sensor: &sensor.name,
         mode,
     };
-    let (summary, series) = report::analyse(&log, &args.out, labels)?;
+    let (mut summary, series) = report::analyse(&log, &args.out, labels)?;
+    summary.faults = faults.iter().map(ToString::to_string).collect();
     let summary_path = args.out.join("summary.json");
     std::fs::write(&summary_path, serde_json::to_string_pretty(&summary)?)
         .with_context(|| format!("cannot write {}", summary_path.display()))?;
@@ -147,7 +149,11 @@ pub fn run(args: FlyArgs) -> anyhow::Result<ExitCode> {
         }
     }
     print_summary(&summary, &args.out);
-    Ok(ExitCode::SUCCESS)
+    if summary.faults.is_empty() {
+        Ok(ExitCode::SUCCESS)
+    } else {
+        Ok(ExitCode::from(crate::supervisor::EXIT_FAULTED))
+    }
 }
 
 /// A lockstep flight's settings from the onboard configuration and the flight's choices.
@@ -256,6 +262,15 @@ fn print_summary(summary: &report::FlightSummary, out: &std::path::Path) {
             "  {stage:<15} {:>6} {:>8} {:>8} {:>8} {:>8}",
             l.n, l.p50, l.p90, l.p99, l.max
         );
+    }
+    if !summary.faults.is_empty() {
+        println!(
+            "FAULTED: {} stage exit(s) not asked for; the figures above are of a faulted flight:",
+            summary.faults.len()
+        );
+        for fault in &summary.faults {
+            println!("  {fault}");
+        }
     }
     println!("wrote {}/{{flight.mcap, estimate.tum, groundtruth.tum, summary.json, trajectory.png, rotor.png, panorama.png}}", out.display());
 }

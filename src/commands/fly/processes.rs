@@ -54,7 +54,7 @@ pub fn fly(
     out: &Path,
     log: &Path,
     bar: &ProgressBar,
-) -> anyhow::Result<()> {
+) -> anyhow::Result<Vec<crate::supervisor::Fault>> {
     let mut table = setup.base;
     let record = [
         "record".to_string(),
@@ -131,9 +131,9 @@ pub fn fly(
             bar.set_position(status.messages_out);
         }
     };
-    let code = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick))?;
-    if code != std::process::ExitCode::SUCCESS {
+    let outcome = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick))?;
+    if !outcome.clean {
         tracing::warn!("the pipeline did not shut down cleanly (shared memory left behind)");
     }
-    Ok(())
+    Ok(outcome.faults)
 }

@@ -35,6 +35,10 @@ pub struct FlightSummary {
     pub dropped: u64,
     pub mean_rotor_speed_rad_s: f64,
     pub latency_us: BTreeMap<String, LatencyUs>,
+    /// Every stage that ended unasked during the flight (and was restarted): a flight with
+    /// a fault exits non-zero.
+    #[serde(default)]
+    pub faults: Vec<String>,
 }
 
 /// The time series the plots draw.
@@ -182,6 +186,7 @@ pub fn analyse(
         dropped: (series.truth.len() as u64).saturating_sub(series.commands.len() as u64),
         mean_rotor_speed_rad_s: speeds.iter().sum::<f64>() / speeds.len().max(1) as f64,
         latency_us: latencies.summary(),
+        faults: Vec::new(),
     };
     Ok((summary, series))
 }

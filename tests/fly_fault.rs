@@ -1,0 +1,60 @@
+//! A stage killed during `aeos fly` (the report's repro: `kill -9` of the LIO): the flight
+//! goes on, and its summary and exit code say it had a fault.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use aeos_bus::Delivery;
+use common::*;
+
+/// The pid of the `aeos service NAME` process of `domain`, if one runs.
+fn service_pid(domain: &str, name: &str) -> Option<i32> {
+    let wanted_args = format!("service\0{name}\0");
+    let wanted_env = format!("AEOS_DOMAIN={domain}\0");
+    std::fs::read_dir("/proc")
+        .ok()?
+        .flatten()
+        .find_map(|entry| {
+            let pid: i32 = entry.file_name().to_str()?.parse().ok()?;
+            let args = std::fs::read(entry.path().join("cmdline")).ok()?;
+            let env = std::fs::read(entry.path().join("environ")).ok()?;
+            let has = |hay: &[u8], needle: &str| {
+                hay.windows(needle.len()).any(|w| w == needle.as_bytes())
+            };
+            (has(&args, &wanted_args) && has(&env, &wanted_env)).then_some(pid)
+        })
+}
+
+#[test]
+fn a_flight_with_a_killed_stage_reports_the_fault_and_exits_non_zero() {
+    let dir = temp_dir();
+    let out = dir.path().join("fly");
+    let domain = Domain::new("fault", Delivery::Realtime);
+    let mut fly = domain.spawn(&["fly", "--duration", "12", "--out", path_str(&out)]);
+    let start = Instant::now();
+    let lio = loop {
+        if let Some(pid) = service_pid(&domain.config.domain, "lio") {
+            break pid;
+        }
+        assert!(start.elapsed() < Duration::from_secs(30), "no lio process");
+        std::thread::sleep(Duration::from_millis(50));
+    };
+    std::thread::sleep(Duration::from_secs(4));
+    // SAFETY: kill(2) with a pid and a signal number; no memory is involved.
+    unsafe {
+        libc::kill(lio, libc::SIGKILL);
+    }
+    let status = fly.wait(Duration::from_secs(120));
+    let stdout = fly.stdout_text();
+    assert_eq!(status.code(), Some(4), "{stdout}\n{}", fly.stderr_text());
+    assert!(stdout.contains("FAULTED: 1 stage exit(s)"), "{stdout}");
+    let summary: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(out.join("summary.json")).expect("summary.json"),
+    )
+    .expect("JSON");
+    let faults = summary["faults"].as_array().expect("faults");
+    assert_eq!(faults.len(), 1, "{summary}");
+    let fault = faults[0].as_str().unwrap_or_default();
+    assert!(fault.starts_with("lio exited (signal 9) at "), "{fault}");
+}
