@@ -1,5 +1,7 @@
 //! A stage killed during `aeos fly` (the report's repro: `kill -9` of the LIO): the flight
-//! goes on, and its summary and exit code say it had a fault.
+//! goes on, the restarted LIO goes on from its journaled state instead of the origin (the
+//! report: APE 18.7 m against 0.05 m unfaulted), and the summary and exit code say it had a
+//! fault.
 
 mod common;
 
@@ -57,4 +59,12 @@ fn a_flight_with_a_killed_stage_reports_the_fault_and_exits_non_zero() {
     assert_eq!(faults.len(), 1, "{summary}");
     let fault = faults[0].as_str().unwrap_or_default();
     assert!(fault.starts_with("lio exited (signal 9) at "), "{fault}");
+    let ape = summary["ape_rmse_m"].as_f64().expect("an APE");
+    eprintln!("APE of the faulted flight: {ape:.3} m");
+    assert!(ape < 0.5, "the restarted LIO lost the pose: APE {ape:.3} m");
+    assert!(
+        fly.stderr_text().contains("going on from the last journaled state"),
+        "{}",
+        fly.stderr_text()
+    );
 }

@@ -49,7 +49,13 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
                 pin_lio_threads();
             }
             let sensor = config.sensor_model()?;
-            run_stage(&bus, LioStage::new(config.lio.to_config(&sensor)?))?
+            let journal =
+                crate::services::lio_journal::StateJournal::for_domain(&bus.config().domain)?;
+            let stage = LioStage::new(config.lio.to_config(&sensor)?);
+            run_stage(
+                &bus,
+                crate::services::lio_journal::JournaledLio::new(stage, journal),
+            )?
         }
         ServiceName::Panorama => run_stage(&bus, PanoramaStage::new(config.panorama)?)?,
         ServiceName::Uncertainty => {

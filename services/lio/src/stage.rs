@@ -30,6 +30,11 @@ impl LioStage {
         &self.lio
     }
 
+    /// The estimate of the last scan taken, and how many scans have been estimated.
+    pub fn last_estimate(&self) -> Option<(&LioEstimate, u64)> {
+        self.estimate.as_ref().map(|e| (e, self.seq))
+    }
+
     /// Starts the odometry at a known state (see [`Lio::start_at`]).
     pub fn start_at(&mut self, time_ns: u64, world_from_body: RigidTransform, velocity: DVec3) {
         self.lio.start_at(time_ns, world_from_body, velocity);
