@@ -63,7 +63,8 @@ fn a_flight_with_a_killed_stage_reports_the_fault_and_exits_non_zero() {
     eprintln!("APE of the faulted flight: {ape:.3} m");
     assert!(ape < 0.5, "the restarted LIO lost the pose: APE {ape:.3} m");
     assert!(
-        fly.stderr_text().contains("going on from the last journaled state"),
+        fly.stderr_text()
+            .contains("going on from the last journaled state"),
         "{}",
         fly.stderr_text()
     );
