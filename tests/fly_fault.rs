@@ -5,7 +5,7 @@
 
 mod common;
 
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use aeos_bus::Delivery;
 use common::*;
@@ -34,14 +34,13 @@ fn a_flight_with_a_killed_stage_reports_the_fault_and_exits_non_zero() {
     let out = dir.path().join("fly");
     let domain = Domain::new("fault", Delivery::Realtime);
     let mut fly = domain.spawn(&["fly", "--duration", "12", "--out", path_str(&out)]);
-    let start = Instant::now();
-    let lio = loop {
-        if let Some(pid) = service_pid(&domain.config.domain, "lio") {
-            break pid;
-        }
-        assert!(start.elapsed() < Duration::from_secs(30), "no lio process");
-        std::thread::sleep(Duration::from_millis(50));
-    };
+    let mut lio = None;
+    wait_until("a lio process", Duration::from_secs(30), || {
+        lio = service_pid(&domain.config.domain, "lio");
+        lio.is_some()
+    });
+    let lio = lio.expect("found");
+    // Well into the flight, so that the LIO has a state to journal.
     std::thread::sleep(Duration::from_secs(4));
     // SAFETY: kill(2) with a pid and a signal number; no memory is involved.
     unsafe {
