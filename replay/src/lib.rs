@@ -17,6 +17,7 @@ mod reader;
 mod recorder;
 mod reorder;
 mod replayer;
+pub mod ros2;
 mod sensor_metadata;
 pub mod synthetic;
 mod writer;

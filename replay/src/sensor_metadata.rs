@@ -62,7 +62,7 @@ impl FlightLog {
         }
     }
 
-    fn read_summary(&self) -> Option<Summary> {
+    pub(crate) fn read_summary(&self) -> Option<Summary> {
         let options = SummaryReaderOptions::default()
             .with_file_size(self.len())
             .with_record_length_limit(self.record_length_limit());

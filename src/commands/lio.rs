@@ -3,15 +3,14 @@ use std::process::ExitCode;
 
 use aeos_bench::ape::{ape, Alignment};
 use aeos_ingest::IngestConfig;
-use aeos_pipeline::{ChainError, OdometryChain, OdometryOutput};
-use aeos_replay::{FlightLog, MessageBuf, TimeOrdered};
+use aeos_pipeline::OdometryChain;
+use aeos_replay::FlightLog;
 use aeos_sim::motion::{write_tum, TumSample};
-use aeos_types::{
-    GroundTruth, LidarPacket, MessageKind, NoClock, RawEncoder, RawImu, RigidTransform,
-};
+use aeos_types::{GroundTruth, RigidTransform};
 use clap::Args;
 
 use crate::commands::log_sensor::SensorOverride;
+use crate::commands::offline_chain::{run_chain, ChainEvent};
 use crate::onboard_config::OnboardConfig;
 
 #[derive(Debug, Args)]
@@ -36,65 +35,31 @@ pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
     let sensor = args.sensor.resolve(&log)?;
     let (config, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let mut chain = OdometryChain::new(IngestConfig::default(), config.lio.to_config(&sensor)?)?;
-    let mut buf = MessageBuf::new(MessageKind::LidarPacket);
     let mut estimate: Vec<(f64, RigidTransform)> = Vec::new();
     let mut truth: Vec<(f64, RigidTransform)> = Vec::new();
-    let mut problems = 0u64;
     let mut skipped_scans = 0u64;
-    let kinds = [
-        MessageKind::LidarPacket,
-        MessageKind::RawImu,
-        MessageKind::RawEncoder,
-        MessageKind::GroundTruth,
-    ];
-    let mut on_scan = |out: OdometryOutput<'_>| match out.result {
-        Ok((_, odometry, _)) => {
-            let pose = RigidTransform::from_position_xyzw(odometry.position, odometry.orientation);
-            estimate.push((odometry.time_ns as f64 * 1e-9, pose));
-        }
-        Err(e) => {
-            tracing::warn!("{e}");
-            skipped_scans += 1;
-        }
-    };
-    for record in TimeOrdered::new(log.raw_records(Some(&kinds)), 1_000_000_000) {
-        let record = match record {
-            Ok(r) => r,
+    let run = run_chain(&log, &mut chain, |event| match event {
+        ChainEvent::Scan(out) => match out.result {
+            Ok((_, odometry, _)) => {
+                let pose =
+                    RigidTransform::from_position_xyzw(odometry.position, odometry.orientation);
+                estimate.push((odometry.time_ns as f64 * 1e-9, pose));
+            }
             Err(e) => {
                 tracing::warn!("{e}");
-                problems += 1;
-                continue;
+                skipped_scans += 1;
             }
-        };
-        buf.fill(record.kind, &record.data);
-        let step: Result<(), ChainError> = match record.kind {
-            MessageKind::RawImu => buf
-                .view::<RawImu>()
-                .map_or(Ok(()), |raw| chain.push_raw_imu(raw).map(|_| ())),
-            MessageKind::RawEncoder => buf
-                .view::<RawEncoder>()
-                .map_or(Ok(()), |raw| chain.push_raw_encoder(raw).map(|_| ())),
-            MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
-                chain.push_packet(packet, &NoClock, &mut on_scan)
-            }),
-            MessageKind::GroundTruth => {
-                if let Some(t) = buf.view::<GroundTruth>() {
-                    truth.push((
-                        t.time_ns as f64 * 1e-9,
-                        RigidTransform::from_position_xyzw(t.position, t.orientation),
-                    ));
-                }
-                Ok(())
+        },
+        ChainEvent::Record(buf) => {
+            if let Some(t) = buf.view::<GroundTruth>() {
+                truth.push((
+                    t.time_ns as f64 * 1e-9,
+                    RigidTransform::from_position_xyzw(t.position, t.orientation),
+                ));
             }
-            _ => Ok(()),
-        };
-        if let Err(e) = step {
-            tracing::warn!("{}: {e}", record.kind.topic());
-            problems += 1;
         }
-    }
-    chain.finish(&NoClock, &mut on_scan);
-    problems += skipped_scans;
+    });
+    let problems = run.problems + skipped_scans;
     let estimate_path = args.out.join("estimate.tum");
     write_tum(&estimate_path, &estimate)?;
     println!(

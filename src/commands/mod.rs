@@ -1,17 +1,21 @@
 //! The subcommands of `aeos`; each file is one command's thin shell over a library.
 
 mod ape;
+mod bag_tools;
 mod bench;
 mod bench_cost_map;
 mod bench_latency;
 mod bench_policies;
 mod eval;
+mod export_bag;
 mod export_scans;
 pub mod fly;
+mod import_bag;
 pub mod latency_stats;
 mod lio;
 mod log;
 pub mod log_sensor;
+mod offline_chain;
 mod record;
 mod replay;
 mod service;
@@ -41,6 +45,14 @@ pub enum Command {
     Lio(lio::LioArgs),
     /// Run ingest over a recorded flight; write each scan in the body frame for other odometry.
     ExportScans(export_scans::ExportScansArgs),
+    /// Convert a ROS 2 bag (MCAP, CDR) into a flight log.
+    ImportBag(import_bag::ImportBagArgs),
+    /// Write a flight as a ROS 2 bag: estimate, registered scans, sensors, tf, truth.
+    ExportBag(export_bag::ExportBagArgs),
+    /// The topics, types and message counts of a ROS 2 bag.
+    BagInfo(bag_tools::BagInfoArgs),
+    /// A ROS 2 bag's Odometry topic as a TUM trajectory.
+    BagTum(bag_tools::BagTumArgs),
     /// Inspect or generate flight logs.
     #[command(subcommand)]
     Log(log::LogCommand),
@@ -67,6 +79,10 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Replay(args) => replay::run(args),
         Command::Lio(args) => lio::run(args),
         Command::ExportScans(args) => export_scans::run(args),
+        Command::ImportBag(args) => import_bag::run(args),
+        Command::BagInfo(args) => bag_tools::info(args),
+        Command::BagTum(args) => bag_tools::tum(args),
+        Command::ExportBag(args) => export_bag::run(args),
         Command::Log(command) => log::run(command),
         Command::Sim(command) => sim::run(command),
         Command::Bench(command) => bench::run(command),

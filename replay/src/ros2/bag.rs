@@ -1,0 +1,242 @@
+//! A ROS 2 bag opened for reading: a directory with `metadata.yaml` and its MCAP files, or
+//! one MCAP file of the `ros2` profile. Files are read through, never mapped (see
+//! `file_source`), one after the other in the order the metadata lists them.
+
+use std::collections::BTreeMap;
+use std::io::BufReader;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use crate::file_source::FileCursor;
+use crate::ros2::BagError;
+use crate::FlightLog;
+
+/// One topic of a bag.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct BagTopic {
+    pub name: String,
+    /// The ROS type, `sensor_msgs/msg/Imu`.
+    pub msgtype: String,
+    pub encoding: String,
+    /// Messages on it, when the bag's summary or metadata says (a truncated file has none).
+    pub messages: Option<u64>,
+}
+
+/// The topics as `name (type), ...`, for errors that say what a bag has.
+pub fn topic_list(topics: &[BagTopic]) -> String {
+    topics
+        .iter()
+        .map(|t| format!("{} ({})", t.name, t.msgtype))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// One message as stored: its topic, type and CDR bytes.
+#[derive(Debug, Clone)]
+pub struct BagMessage {
+    pub topic: Arc<str>,
+    pub msgtype: Arc<str>,
+    pub encoding: Arc<str>,
+    pub log_time_ns: u64,
+    /// Index of this message among its topic's messages in the bag.
+    pub index: u64,
+    pub data: Vec<u8>,
+}
+
+pub struct Bag {
+    path: PathBuf,
+    files: Vec<FlightLog>,
+}
+
+impl Bag {
+    pub fn open(path: &Path) -> Result<Self, BagError> {
+        let files = if path.is_dir() {
+            let metadata = path.join("metadata.yaml");
+            if !metadata.is_file() {
+                return Err(BagError::NoMetadata {
+                    path: path.to_path_buf(),
+                });
+            }
+            let text = std::fs::read_to_string(&metadata).map_err(|error| BagError::Io {
+                path: metadata.clone(),
+                error,
+            })?;
+            let listed = super::metadata_yaml::relative_files(&text).map_err(|reason| {
+                BagError::BadMetadata {
+                    path: metadata.clone(),
+                    reason,
+                }
+            })?;
+            listed.into_iter().map(|f| path.join(f)).collect()
+        } else {
+            vec![path.to_path_buf()]
+        };
+        let mut logs = Vec::new();
+        for file in files {
+            if file.extension().is_some_and(|e| e == "db3") {
+                return Err(BagError::Sqlite { path: file });
+            }
+            if file.extension().is_some_and(|e| e == "zstd" || e == "lz4") {
+                return Err(BagError::CompressedFile { path: file });
+            }
+            logs.push(FlightLog::open(&file)?);
+        }
+        Ok(Self {
+            path: path.to_path_buf(),
+            files: logs,
+        })
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// The topics, from each file's summary; a file without one (its writer was killed) is
+    /// walked for its channels.
+    pub fn topics(&self) -> Result<Vec<BagTopic>, BagError> {
+        let mut topics = BTreeMap::<String, BagTopic>::new();
+        for file in &self.files {
+            match file.read_summary() {
+                Some(summary) => {
+                    let counts = summary
+                        .stats
+                        .as_ref()
+                        .map(|s| s.channel_message_counts.clone())
+                        .unwrap_or_default();
+                    for channel in summary.channels.values() {
+                        let entry = topics
+                            .entry(channel.topic.clone())
+                            .or_insert_with(|| topic_of(channel));
+                        if let Some(&n) = counts.get(&channel.id) {
+                            entry.messages = Some(entry.messages.unwrap_or(0) + n);
+                        }
+                    }
+                }
+                None => {
+                    for message in messages_of(file) {
+                        let Ok(message) = message else { break };
+                        topics
+                            .entry(message.channel.topic.clone())
+                            .or_insert_with(|| BagTopic {
+                                messages: None,
+                                ..topic_of(&message.channel)
+                            });
+                    }
+                }
+            }
+        }
+        Ok(topics.into_values().collect())
+    }
+
+    /// Every message, file after file, in file order. A corrupt or truncated file ends its
+    /// part with an error after every message before the damage; the next file is still read.
+    pub fn messages(&self) -> BagMessages<'_> {
+        BagMessages {
+            bag: self,
+            file: 0,
+            stream: None,
+            read_in_file: 0,
+            counts: BTreeMap::new(),
+            names: BTreeMap::new(),
+        }
+    }
+}
+
+/// A channel's topic, type and encoding.
+type ChannelNames = (Arc<str>, Arc<str>, Arc<str>);
+
+type Stream<'a> = mcap::io::MessageReader<BufReader<FileCursor<'a>>>;
+
+/// Iterator over a bag's messages; see [`Bag::messages`].
+pub struct BagMessages<'a> {
+    bag: &'a Bag,
+    file: usize,
+    stream: Option<Stream<'a>>,
+    read_in_file: u64,
+    counts: BTreeMap<Arc<str>, u64>,
+    /// Per channel id of the current file: topic, type, encoding.
+    names: BTreeMap<u16, ChannelNames>,
+}
+
+impl Iterator for BagMessages<'_> {
+    type Item = Result<BagMessage, BagError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        loop {
+            let log = self.bag.files.get(self.file)?;
+            let stream = self.stream.get_or_insert_with(|| messages_of(log));
+            match stream.next() {
+                None => {}
+                Some(Err(e)) => {
+                    let error = stream_error(log.path(), self.read_in_file, e);
+                    self.next_file();
+                    return Some(Err(error));
+                }
+                Some(Ok(message)) => {
+                    self.read_in_file += 1;
+                    let (topic, msgtype, encoding) = self
+                        .names
+                        .entry(message.channel.id)
+                        .or_insert_with(|| {
+                            let t = topic_of(&message.channel);
+                            (t.name.into(), t.msgtype.into(), t.encoding.into())
+                        })
+                        .clone();
+                    let count = self.counts.entry(topic.clone()).or_insert(0);
+                    let index = *count;
+                    *count += 1;
+                    return Some(Ok(BagMessage {
+                        topic,
+                        msgtype,
+                        encoding,
+                        log_time_ns: message.log_time,
+                        index,
+                        data: message.data.into_owned(),
+                    }));
+                }
+            }
+            self.next_file();
+        }
+    }
+}
+
+impl BagMessages<'_> {
+    fn next_file(&mut self) {
+        self.file += 1;
+        self.stream = None;
+        self.read_in_file = 0;
+        self.names.clear();
+    }
+}
+
+fn messages_of(log: &FlightLog) -> Stream<'_> {
+    mcap::io::MessageReader::new_with_options(log.source(), log.read_options())
+}
+
+fn topic_of(channel: &mcap::Channel<'_>) -> BagTopic {
+    BagTopic {
+        name: channel.topic.clone(),
+        msgtype: channel
+            .schema
+            .as_ref()
+            .map(|s| s.name.clone())
+            .unwrap_or_default(),
+        encoding: channel.message_encoding.clone(),
+        messages: None,
+    }
+}
+
+fn stream_error(path: &Path, messages: u64, error: mcap::McapError) -> BagError {
+    let path = path.to_path_buf();
+    match error {
+        mcap::McapError::UnexpectedEof | mcap::McapError::UnexpectedEoc => {
+            BagError::Log(crate::LogError::Truncated { path, messages })
+        }
+        mcap::McapError::Io(error) => BagError::Io { path, error },
+        error => BagError::Log(crate::LogError::Corrupt {
+            path,
+            messages,
+            reason: error.to_string(),
+        }),
+    }
+}
