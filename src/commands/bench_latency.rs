@@ -122,9 +122,10 @@ pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
 
 /// The latency run, optionally inside a [`Stress`] setting (`aeos bench stress`).
 pub fn run_with_stress(
-    args: LatencyArgs,
+    mut args: LatencyArgs,
     stress: Option<StressArgs>,
 ) -> anyhow::Result<std::process::ExitCode> {
+    args.file = crate::commands::bag_input::flight_path(&args.file)?;
     if args.transport.runs().iter().any(|t| !t.is_built()) {
         anyhow::bail!(
             "--transport copy and --transport both need the copy transport, which this build \

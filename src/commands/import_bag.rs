@@ -9,7 +9,7 @@ use aeos_types::SensorModel;
 use anyhow::Context;
 use clap::Args;
 
-#[derive(Debug, Clone, Args)]
+#[derive(Debug, Clone, Default, Args)]
 pub struct BagMappingArgs {
     /// A YAML file mapping the bag's topics (keys: lidar, imu, rotor, rotor_joint, truth,
     /// point_time, point_time_field, imu_accel_unit, fixed_rotor_angle_rad); flags override it.

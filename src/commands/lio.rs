@@ -29,7 +29,8 @@ pub struct LioArgs {
 }
 
 /// Runs ingest and LIO over a recorded flight in log-time order, like the pipeline would.
-pub fn run(args: LioArgs) -> anyhow::Result<ExitCode> {
+pub fn run(mut args: LioArgs) -> anyhow::Result<ExitCode> {
+    args.file = crate::commands::bag_input::flight_path(&args.file)?;
     let log = FlightLog::open(&args.file)?;
     crate::out_dir::prepare(&args.out, "--out")?;
     let sensor = args.sensor.resolve(&log)?;

@@ -1,6 +1,7 @@
 //! The subcommands of `aeos`; each file is one command's thin shell over a library.
 
 mod ape;
+mod bag_input;
 mod bag_tools;
 mod bench;
 mod bench_cost_map;

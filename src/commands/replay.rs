@@ -36,7 +36,8 @@ pub struct ReplayArgs {
     pub restamp: bool,
 }
 
-pub fn run(args: ReplayArgs) -> anyhow::Result<ExitCode> {
+pub fn run(mut args: ReplayArgs) -> anyhow::Result<ExitCode> {
+    args.file = crate::commands::bag_input::flight_path(&args.file)?;
     let speed = if args.max {
         Speed::Max
     } else if args.speed > 0.0 && args.speed.is_finite() {

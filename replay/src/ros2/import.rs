@@ -118,6 +118,7 @@ struct Importer<'a> {
     lidar_is_custom: bool,
     report: ImportReport,
     buf: MessageBuf,
+    packet: MessageBuf,
     points: Vec<TimedPoint>,
     seq: [u64; 4],
     last_stamp: [Option<u64>; 4],
@@ -154,7 +155,8 @@ impl<'a> Importer<'a> {
                 first_ns: u64::MAX,
                 ..ImportReport::default()
             },
-            buf: MessageBuf::new(MessageKind::LidarPacket),
+            buf: MessageBuf::new(MessageKind::RawImu),
+            packet: MessageBuf::new(MessageKind::LidarPacket),
             points: Vec::new(),
             seq: [0; 4],
             last_stamp: [None; 4],
@@ -317,8 +319,8 @@ impl<'a> Importer<'a> {
             {
                 end += 1;
             }
-            self.buf.fill(MessageKind::LidarPacket, &[]);
-            let Some(packet) = self.buf.view_mut::<LidarPacket>() else {
+            // The packet buffer is not cleared: only its first `len` points are written.
+            let Some(packet) = self.packet.view_mut::<LidarPacket>() else {
                 break;
             };
             packet.trace.seq = self.seq[Role::Lidar as usize];
@@ -336,7 +338,7 @@ impl<'a> Importer<'a> {
                 };
             }
             self.seq[Role::Lidar as usize] += 1;
-            writer.write(&self.buf, 0)?;
+            writer.write(&self.packet, 0)?;
             self.report.packets += 1;
             self.report.points += (end - start) as u64;
             start = end;

@@ -317,6 +317,11 @@ impl CloudLayout {
                 }
                 let time_ns = match time {
                     None => Some(stamp_ns),
+                    // Ouster's `t` and Livox's `offset_time`: integral ns after the stamp.
+                    Some((field, PointTime::OffsetNs)) if field.datatype == 6 => {
+                        let at = &point[field.offset..field.offset + 4];
+                        Some(stamp_ns + u64::from(u32::from_le_bytes([at[0], at[1], at[2], at[3]])))
+                    }
                     Some((field, convention)) => {
                         point_time(stamp_ns, field.read(point), convention)
                     }
