@@ -1,8 +1,9 @@
 //! Foxglove messages for viewing what a raw message holds.
 
 use aeos_types::{
-    GroundTruth, LidarPacket, LidarScan, MessageKind, Odometry, Panorama, RegisteredScan,
-    PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT, PANORAMA_LO_WIDTH,
+    Encoder, GroundTruth, LidarPacket, LidarScan, MessageKind, MotorCommand, Odometry, Panorama,
+    RegisteredScan, UncertaintyProfile, PANORAMA_HI_HEIGHT, PANORAMA_HI_WIDTH, PANORAMA_LO_HEIGHT,
+    PANORAMA_LO_WIDTH,
 };
 use foxglove::bytes::Bytes;
 use foxglove::messages::packed_element_field::NumericType;
@@ -124,9 +125,92 @@ pub fn views_of(message: &MessageBuf) -> Vec<View> {
                 push(&mut views, "foxglove/tf".to_string(), &transform);
             }
         }
+        MessageKind::Encoder => {
+            if let Some(e) = message.view::<Encoder>() {
+                let body = format!(
+                    r#"{{"timestamp":{},"angle_rad":{},"velocity_rad_s":{}}}"#,
+                    json_time(e.time_ns),
+                    json_number(e.angle),
+                    json_number(e.velocity)
+                );
+                push_json(&mut views, topic(""), "aeos.RotorState", ROTOR_SCHEMA, body);
+            }
+        }
+        MessageKind::MotorCommand => {
+            if let Some(c) = message.view::<MotorCommand>() {
+                let body = format!(
+                    r#"{{"timestamp":{},"angular_velocity_rad_s":{},"policy":{}}}"#,
+                    json_time(c.time_ns),
+                    json_number(c.angular_velocity),
+                    c.policy
+                );
+                push_json(
+                    &mut views,
+                    topic(""),
+                    "aeos.MotorCommand",
+                    COMMAND_SCHEMA,
+                    body,
+                );
+            }
+        }
+        MessageKind::UncertaintyProfile => {
+            if let Some(u) = message.view::<UncertaintyProfile>() {
+                let values: Vec<String> = u.values[..(u.len as usize).min(u.values.len())]
+                    .iter()
+                    .map(|&v| json_number(v))
+                    .collect();
+                let body = format!(
+                    r#"{{"timestamp":{},"theta0_rad":{},"delta_theta_rad":{},"values":[{}]}}"#,
+                    json_time(u.time_ns),
+                    json_number(u.theta0),
+                    json_number(u.delta_theta),
+                    values.join(",")
+                );
+                push_json(
+                    &mut views,
+                    topic(""),
+                    "aeos.UncertaintyProfile",
+                    UNCERTAINTY_SCHEMA,
+                    body,
+                );
+            }
+        }
         _ => {}
     }
     views
+}
+
+const TIME_SCHEMA: &str = r#""timestamp":{"type":"object","properties":{"sec":{"type":"integer"},"nsec":{"type":"integer"}}}"#;
+const ROTOR_SCHEMA: &str = r#""angle_rad":{"type":"number","description":"rotor angle, unwrapped"},"velocity_rad_s":{"type":"number"}"#;
+const COMMAND_SCHEMA: &str = r#""angular_velocity_rad_s":{"type":"number","description":"the commanded rotor speed"},"policy":{"type":"integer","description":"0 fixed-slow, 1 fixed-fast, 2 random, 3 mpc, 4 nn-only, 5 aeos"}"#;
+const UNCERTAINTY_SCHEMA: &str = r#""theta0_rad":{"type":"number"},"delta_theta_rad":{"type":"number"},"values":{"type":"array","items":{"type":"number"},"description":"U(theta0 + s delta_theta)"}"#;
+
+/// A JSON viewing message (Foxglove plots any numeric field of it).
+fn push_json(views: &mut Vec<View>, topic: String, name: &str, properties: &str, body: String) {
+    let schema = format!(r#"{{"type":"object","properties":{{{TIME_SCHEMA},{properties}}}}}"#);
+    views.push(View {
+        topic,
+        schema: Schema::new(name, "jsonschema", schema.into_bytes()),
+        encoding: "json".to_string(),
+        data: body.into_bytes(),
+    });
+}
+
+fn json_time(time_ns: u64) -> String {
+    format!(
+        r#"{{"sec":{},"nsec":{}}}"#,
+        time_ns / 1_000_000_000,
+        time_ns % 1_000_000_000
+    )
+}
+
+/// A number as JSON has it: NaN and infinities (which JSON lacks) as null.
+fn json_number(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "null".to_string()
+    }
 }
 
 /// The fields of a 24-byte sensor point: x y z intensity (f32), offset_ns (u32), and a last
