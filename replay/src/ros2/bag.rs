@@ -7,7 +7,11 @@ use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use crate::file_source::FileCursor;
+use mcap::parse_record;
+use mcap::records::Record;
+use mcap::sans_io::{LinearReadEvent, LinearReader};
+
+use crate::file_source::{self, FileCursor};
 use crate::ros2::BagError;
 use crate::FlightLog;
 
@@ -29,6 +33,18 @@ pub fn topic_list(topics: &[BagTopic]) -> String {
         .map(|t| format!("{} ({})", t.name, t.msgtype))
         .collect::<Vec<_>>()
         .join(", ")
+}
+
+/// One message as stored, borrowed from the reader; see [`Bag::for_each_message`].
+#[derive(Debug, Clone, Copy)]
+pub struct BagMessageRef<'a> {
+    pub topic: &'a str,
+    pub msgtype: &'a str,
+    pub encoding: &'a str,
+    pub log_time_ns: u64,
+    /// Index of this message among its topic's messages in the bag.
+    pub index: u64,
+    pub data: &'a [u8],
 }
 
 /// One message as stored: its topic, type and CDR bytes.
@@ -126,6 +142,79 @@ impl Bag {
             }
         }
         Ok(topics.into_values().collect())
+    }
+
+    /// Calls `visit` on every message, file after file, in file order, with its bytes
+    /// borrowed from the reader (no copy): the import's path. A corrupt or truncated file
+    /// ends its part; the error is returned after the other files are read, and every message
+    /// before the damage has been visited. An error from `visit` stops the walk.
+    pub fn for_each_message(
+        &self,
+        mut visit: impl FnMut(BagMessageRef<'_>) -> Result<(), BagError>,
+    ) -> Result<Option<BagError>, BagError> {
+        let mut counts = BTreeMap::<Arc<str>, u64>::new();
+        let mut ended_by = None;
+        for log in &self.files {
+            let mut schemas = BTreeMap::<u16, Arc<str>>::new();
+            let mut channels = BTreeMap::<u16, ChannelNames>::new();
+            let mut reader = LinearReader::new_with_options(log.read_options());
+            let mut source = log.source();
+            let mut read = 0u64;
+            while let Some(event) = reader.next_event() {
+                let record = match event {
+                    Ok(LinearReadEvent::ReadRequest(need)) => {
+                        let got = file_source::read_up_to(&mut source, reader.insert(need))
+                            .map_err(|error| BagError::Io {
+                                path: log.path().to_path_buf(),
+                                error,
+                            })?;
+                        reader.notify_read(got);
+                        continue;
+                    }
+                    Ok(LinearReadEvent::Record { data, opcode }) => parse_record(opcode, data),
+                    Err(e) => Err(e),
+                };
+                let record = match record {
+                    Ok(r) => r,
+                    Err(e) => {
+                        ended_by.get_or_insert(stream_error(log.path(), read, e));
+                        break;
+                    }
+                };
+                match record {
+                    Record::Schema { header, .. } => {
+                        schemas.insert(header.id, header.name.into());
+                    }
+                    Record::Channel(c) => {
+                        let msgtype = schemas
+                            .get(&c.schema_id)
+                            .cloned()
+                            .unwrap_or_else(|| "".into());
+                        channels.insert(c.id, (c.topic.into(), msgtype, c.message_encoding.into()));
+                    }
+                    Record::Message { header, data } => {
+                        read += 1;
+                        let Some((topic, msgtype, encoding)) = channels.get(&header.channel_id)
+                        else {
+                            continue;
+                        };
+                        let count = counts.entry(topic.clone()).or_insert(0);
+                        let index = *count;
+                        *count += 1;
+                        visit(BagMessageRef {
+                            topic,
+                            msgtype,
+                            encoding,
+                            log_time_ns: header.log_time,
+                            index,
+                            data: &data,
+                        })?;
+                    }
+                    _ => {}
+                }
+            }
+        }
+        Ok(ended_by)
     }
 
     /// Every message, file after file, in file order. A corrupt or truncated file ends its

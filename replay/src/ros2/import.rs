@@ -12,7 +12,7 @@ use aeos_types::{
     SensorModel, PACKET_MAX_POINTS,
 };
 
-use crate::ros2::bag::{Bag, BagMessage, BagTopic};
+use crate::ros2::bag::{Bag, BagMessageRef as BagMessage, BagTopic};
 use crate::ros2::cdr::decode;
 use crate::ros2::mapping::{AccelUnitChoice, TopicMapping};
 use crate::ros2::msgs::{self, CustomMsg, Header, JointState, Odometry, PointCloud2};
@@ -83,20 +83,16 @@ pub fn import_bag(
         out,
         WriterOptions {
             sensor: Some(sensor.clone()),
+            // Foxglove opens the bag itself; views of its raw packets would double the file.
+            foxglove_views: false,
             ..WriterOptions::default()
         },
     )?;
     let mut importer = Importer::new(mapping, &roles, &topics);
-    for message in bag.messages() {
-        let message = match message {
-            Ok(m) => m,
-            Err(e) => {
-                tracing::warn!("{e}; the messages before it are imported");
-                importer.report.ended_by = Some(e.to_string());
-                continue;
-            }
-        };
-        importer.message(&message, &mut writer)?;
+    let ended_by = bag.for_each_message(|message| importer.message(&message, &mut writer))?;
+    if let Some(e) = ended_by {
+        tracing::warn!("{e}; the messages before it are imported");
+        importer.report.ended_by = Some(e.to_string());
     }
     importer.finish(&mut writer)?;
     writer.finish()?;
@@ -168,7 +164,7 @@ impl<'a> Importer<'a> {
     }
 
     fn message(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
-        let Some(&role) = self.roles.get(&*m.topic) else {
+        let Some(&role) = self.roles.get(m.topic) else {
             self.report.other_messages += 1;
             return Ok(());
         };
@@ -215,8 +211,8 @@ impl<'a> Importer<'a> {
         Ok(())
     }
 
-    fn cdr<'m, T: serde::Deserialize<'m>>(m: &'m BagMessage) -> Result<T, BagError> {
-        decode(&m.data).map_err(|error| BagError::Cdr {
+    fn cdr<'m, T: serde::Deserialize<'m>>(m: &BagMessage<'m>) -> Result<T, BagError> {
+        decode(m.data).map_err(|error| BagError::Cdr {
             topic: m.topic.to_string(),
             index: m.index,
             error,

@@ -344,22 +344,30 @@ impl CloudLayout {
     }
 }
 
+/// A point's time from its field's value. The value is scaled to ns and rounded to an
+/// integer before an offset is added to the stamp, so that the stamp (1.7e18 ns, beyond a
+/// double's integers) stays exact.
 #[inline(always)]
 fn point_time(stamp_ns: u64, value: f64, convention: PointTime) -> Option<u64> {
-    let ns = match convention {
-        PointTime::OffsetNs => stamp_ns as f64 + value,
-        PointTime::OffsetUs => stamp_ns as f64 + value * 1e3,
-        PointTime::OffsetS => stamp_ns as f64 + value * 1e9,
-        PointTime::AbsoluteNs => value,
-        PointTime::AbsoluteS => value * 1e9,
+    let (scale, absolute) = match convention {
+        PointTime::OffsetNs => (1.0, false),
+        PointTime::OffsetUs => (1e3, false),
+        PointTime::OffsetS => (1e9, false),
+        PointTime::AbsoluteNs => (1.0, true),
+        PointTime::AbsoluteS => (1e9, true),
         PointTime::Stamp => return Some(stamp_ns),
     };
-    // Integral offsets are added exactly: a u32 ns offset to a stamp is exact in i128.
-    if matches!(convention, PointTime::OffsetNs) && value.fract() == 0.0 && value.abs() < 1e15 {
-        return u64::try_from(i128::from(stamp_ns) + value as i128).ok();
+    let ns = value * scale;
+    if !(ns.abs() < 9.0e18) {
+        return None;
     }
-    // Adding a half and truncating rounds a non-negative time without a libm call.
-    (ns.is_finite() && ns >= 0.0 && ns < u64::MAX as f64).then_some((ns + 0.5) as u64)
+    // Adding a signed half and truncating rounds half away from zero, without a libm call.
+    let rounded = (ns + 0.5f64.copysign(ns)) as i64;
+    if absolute {
+        u64::try_from(rounded).ok()
+    } else {
+        stamp_ns.checked_add_signed(rounded)
+    }
 }
 
 #[cfg(test)]

@@ -161,6 +161,7 @@ fn whole_step(mut controller: Controller, rng: &mut SplitMix64, label: &str) {
     let mut out = MotorCommand::zeroed();
     let mut angle = 0.0;
     let mut us = Vec::with_capacity(STEPS);
+    let mut newton_steps = Vec::with_capacity(STEPS);
     for step in 0..STEPS {
         let inputs = ControllerInputs {
             odometry: &odometry,
@@ -172,11 +173,19 @@ fn whole_step(mut controller: Controller, rng: &mut SplitMix64, label: &str) {
         let t = Instant::now();
         let r = controller.step(black_box(&inputs), &mut out);
         us.push(t.elapsed().as_secs_f64() * 1e6);
-        black_box(r.expect("valid inputs"));
+        let r = black_box(r.expect("valid inputs"));
+        newton_steps.push(r.solve.map_or(0, |s| s.iterations));
         angle += out.angular_velocity * 0.1;
         // The panorama changes a little every frame.
         let i = step % panorama.depth_lo.len();
         panorama.depth_lo[i] = rng.range(0.0, 45.0) as f32;
     }
     report(label, us);
+    newton_steps.sort_unstable();
+    println!(
+        "  Newton steps per solve: mean {:.2}, p99 {}, max {}",
+        newton_steps.iter().map(|&n| f64::from(n)).sum::<f64>() / STEPS as f64,
+        newton_steps[STEPS * 99 / 100],
+        newton_steps[STEPS - 1]
+    );
 }
