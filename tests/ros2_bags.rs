@@ -253,6 +253,23 @@ fn a_flight_goes_out_and_back_in_through_rosbags_unchanged() {
         aeos(&["lio", path_str(&imported), "--out", path_str(&out)]);
         assert_same_tum(&out.join("estimate.tum"), &estimate, 0.0);
     }
+
+    // A TUM file as the truth in place of the bag's topic, interleaved with the sensors.
+    let truth = lio.join("groundtruth.tum");
+    let with_tum = file_in(&dir, "with-tum.mcap");
+    let report = aeos(&[
+        "import-bag",
+        path_str(&pc2),
+        "--truth-tum",
+        path_str(&truth),
+        "--out",
+        path_str(&with_tum),
+    ]);
+    assert!(report.contains("truth  (--truth-tum)"), "{report}");
+    let out = dir.path().join("lio-tum");
+    aeos(&["lio", path_str(&with_tum), "--out", path_str(&out)]);
+    assert_same_tum(&out.join("groundtruth.tum"), &truth, 1e-12);
+    assert_same_tum(&out.join("estimate.tum"), &estimate, 0.0);
 }
 
 /// Two TUM files with the same stamps and poses equal to `tolerance`.

@@ -4,7 +4,9 @@
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use aeos_replay::ros2::{import_bag, AccelUnitChoice, Bag, ImportReport, PointTime, TopicMapping};
+use aeos_replay::ros2::{
+    import_bag, AccelUnitChoice, Bag, ImportReport, PointTime, StampedPose, TopicMapping,
+};
 use aeos_types::SensorModel;
 use anyhow::Context;
 use clap::Args;
@@ -30,6 +32,9 @@ pub struct BagMappingArgs {
     /// A nav_msgs/Odometry topic that is the ground truth (default: /ground_truth if present).
     #[arg(long)]
     pub truth_topic: Option<String>,
+    /// A TUM file (t x y z qx qy qz qw) as the ground truth, in place of a truth topic.
+    #[arg(long)]
+    pub truth_tum: Option<PathBuf>,
     /// How the point-time field gives a point's time: offset-ns, offset-us, offset-s,
     /// absolute-ns, absolute-s, or stamp (no field; every point at the header stamp).
     /// Default: by the field's name (timestamp, t, offset_time, time).
@@ -71,6 +76,21 @@ impl BagMappingArgs {
         set(&mut mapping.rotor_joint, &self.rotor_joint);
         set(&mut mapping.truth, &self.truth_topic);
         set(&mut mapping.point_time_field, &self.point_time_field);
+        if let Some(path) = &self.truth_tum {
+            let samples = aeos_sim::motion::read_tum(path)
+                .with_context(|| format!("--truth-tum {}", path.display()))?;
+            mapping.truth_poses = samples
+                .iter()
+                .map(|s| StampedPose {
+                    time_ns: (s.time_s * 1e9).round().max(0.0) as u64,
+                    position: s.position.to_array(),
+                    orientation: s.orientation.to_array(),
+                })
+                .collect();
+            if mapping.truth_poses.is_empty() {
+                anyhow::bail!("--truth-tum {}: no poses", path.display());
+            }
+        }
         if let Some(name) = &self.point_time {
             mapping.point_time = Some(PointTime::parse(name).with_context(|| {
                 format!("--point-time {name:?} is not one of {}", PointTime::NAMES)
@@ -152,8 +172,10 @@ fn print_report(bag: &Path, out: &Path, r: &ImportReport) {
             r.encoder
         ),
     }
-    if let Some(t) = &r.truth_topic {
-        println!("  truth  {t:<24} {} poses", r.truth);
+    match &r.truth_topic {
+        Some(t) => println!("  truth  {t:<24} {} poses", r.truth),
+        None if r.truth > 0 => println!("  truth  (--truth-tum)             {} poses", r.truth),
+        None => {}
     }
     println!("  other topics: {} messages not imported", r.other_messages);
     for (kind, (count, first)) in &r.problems {

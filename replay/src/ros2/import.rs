@@ -89,7 +89,10 @@ pub fn import_bag(
         },
     )?;
     let mut importer = Importer::new(mapping, &roles, &topics);
-    let ended_by = bag.for_each_message(|message| importer.message(&message, &mut writer))?;
+    let ended_by = bag.for_each_message(|message| {
+        importer.truth_until(message.log_time_ns, &mut writer)?;
+        importer.message(&message, &mut writer)
+    })?;
     if let Some(e) = ended_by {
         tracing::warn!("{e}; the messages before it are imported");
         importer.report.ended_by = Some(e.to_string());
@@ -122,6 +125,7 @@ struct Importer<'a> {
     rotor_joint: Option<usize>,
     rotor_angle: f64,
     rotor_speed: f64,
+    next_truth_pose: usize,
 }
 
 impl<'a> Importer<'a> {
@@ -160,6 +164,7 @@ impl<'a> Importer<'a> {
             rotor_joint: None,
             rotor_angle: mapping.fixed_rotor_angle_rad,
             rotor_speed: 0.0,
+            next_truth_pose: 0,
         }
     }
 
@@ -185,7 +190,42 @@ impl<'a> Importer<'a> {
         }
     }
 
-    fn finish(&mut self, _writer: &mut FlightWriter) -> Result<(), BagError> {
+    /// Writes the poses of an outside truth up to `time_ns`, so that the truth is
+    /// interleaved with the sensors in time as a recorded one is.
+    fn truth_until(&mut self, time_ns: u64, writer: &mut FlightWriter) -> Result<(), BagError> {
+        while let Some(pose) = self.mapping.truth_poses.get(self.next_truth_pose) {
+            if pose.time_ns > time_ns {
+                break;
+            }
+            let velocity = match self.next_truth_pose.checked_sub(1) {
+                Some(i) => {
+                    let before = self.mapping.truth_poses[i];
+                    let dt = (pose.time_ns.saturating_sub(before.time_ns)) as f64 * 1e-9;
+                    let v = |k: usize| {
+                        if dt > 0.0 {
+                            (pose.position[k] - before.position[k]) / dt
+                        } else {
+                            0.0
+                        }
+                    };
+                    [v(0), v(1), v(2)]
+                }
+                None => [0.0; 3],
+            };
+            self.next_truth_pose += 1;
+            self.write_truth(
+                pose.time_ns,
+                pose.position,
+                pose.orientation,
+                velocity,
+                writer,
+            )?;
+        }
+        Ok(())
+    }
+
+    fn finish(&mut self, writer: &mut FlightWriter) -> Result<(), BagError> {
+        self.truth_until(u64::MAX, writer)?;
         if self.report.first_ns == u64::MAX {
             self.report.first_ns = 0;
         }
@@ -491,14 +531,25 @@ impl<'a> Importer<'a> {
         let v = msg.twist.twist.linear;
         // Odometry's twist is in the child (body) frame; the truth's velocity is the world's.
         let velocity = rotation * glam::DVec3::new(v.x, v.y, v.z);
+        self.write_truth(stamp, position, orientation, velocity.to_array(), writer)
+    }
+
+    fn write_truth(
+        &mut self,
+        time_ns: u64,
+        position: [f64; 3],
+        orientation: [f64; 4],
+        velocity: [f64; 3],
+        writer: &mut FlightWriter,
+    ) -> Result<(), BagError> {
         self.buf.fill(MessageKind::GroundTruth, &[]);
         if let Some(truth) = self.buf.view_mut::<GroundTruth>() {
             truth.trace.seq = self.seq[Role::Truth as usize];
-            truth.trace.origin_time_ns = stamp;
-            truth.time_ns = stamp;
+            truth.trace.origin_time_ns = time_ns;
+            truth.time_ns = time_ns;
             truth.position = position;
             truth.orientation = orientation;
-            truth.velocity = velocity.to_array();
+            truth.velocity = velocity;
             truth.rotor_angle = self.rotor_angle;
             truth.rotor_speed = self.rotor_speed;
         }

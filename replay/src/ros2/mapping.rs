@@ -11,6 +11,7 @@ use crate::ros2::error::readable_as;
 use crate::ros2::import::Roles;
 use crate::ros2::msgs;
 use crate::ros2::point_cloud::PointTime;
+use crate::ros2::trajectory::StampedPose;
 use crate::ros2::BagError;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -59,6 +60,9 @@ pub struct TopicMapping {
     pub imu_accel_unit: Option<AccelUnitChoice>,
     /// The rotor angle of a bag without a rotor topic (a LiDAR fixed to the body), rad.
     pub fixed_rotor_angle_rad: f64,
+    /// A ground truth from outside the bag (a TUM file), in time order; used in place of a
+    /// truth topic.
+    pub truth_poses: Vec<StampedPose>,
 }
 
 impl Default for TopicMapping {
@@ -73,6 +77,7 @@ impl Default for TopicMapping {
             point_time_field: None,
             imu_accel_unit: None,
             fixed_rotor_angle_rad: 0.0,
+            truth_poses: Vec::new(),
         }
     }
 }
@@ -211,13 +216,17 @@ impl TopicMapping {
         .unwrap_or_default();
         let imu = pick("imu", &self.imu, &[msgs::IMU], &["/livox/imu"], true)?.unwrap_or_default();
         let rotor = pick("rotor", &self.rotor, &[msgs::JOINT_STATE], &[], false)?;
-        let truth = pick(
-            "truth",
-            &self.truth,
-            &[msgs::ODOMETRY],
-            &["/ground_truth", "/groundtruth"],
-            false,
-        )?;
+        let truth = if !self.truth_poses.is_empty() {
+            None
+        } else {
+            pick(
+                "truth",
+                &self.truth,
+                &[msgs::ODOMETRY],
+                &["/ground_truth", "/groundtruth"],
+                false,
+            )?
+        };
         Ok(Roles {
             lidar,
             imu,
