@@ -1,6 +1,7 @@
 //! The smoke run of the `ros2_decode` fuzz target (`fuzz/`; the long runs are cargo-fuzz's):
-//! the seed corpus decodes, and 20,000 mutations of it (bytes flipped, cut, lengths and
-//! counts set to extremes) all return without a panic or a read past the buffer.
+//! the seeds decode, every input of the committed corpus (the fuzzer's, minimised, with the
+//! inputs that once failed) returns, and 20,000 mutations of the seeds (bytes flipped, cut,
+//! lengths and counts set to extremes) all return without a panic or a read past the buffer.
 
 use std::path::Path;
 
@@ -8,7 +9,7 @@ use aeos_replay::ros2::decode_untrusted;
 
 const CORPUS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../fuzz/corpus/ros2_decode");
 
-fn seeds() -> Vec<(String, Vec<u8>)> {
+fn corpus() -> Vec<(String, Vec<u8>)> {
     let mut seeds: Vec<(String, Vec<u8>)> = std::fs::read_dir(Path::new(CORPUS))
         .expect("the seed corpus")
         .map(|e| {
@@ -16,10 +17,25 @@ fn seeds() -> Vec<(String, Vec<u8>)> {
             let name = path.file_name().unwrap().to_string_lossy().to_string();
             (name, std::fs::read(&path).expect("a seed"))
         })
-        .filter(|(name, _)| name.starts_with("seed-"))
         .collect();
     seeds.sort();
     seeds
+}
+
+fn seeds() -> Vec<(String, Vec<u8>)> {
+    corpus()
+        .into_iter()
+        .filter(|(name, _)| name.starts_with("seed-"))
+        .collect()
+}
+
+#[test]
+fn every_input_of_the_corpus_returns() {
+    let corpus = corpus();
+    assert!(corpus.iter().any(|(name, _)| name.starts_with("regress-")));
+    for (_, data) in &corpus {
+        decode_untrusted(data);
+    }
 }
 
 #[test]

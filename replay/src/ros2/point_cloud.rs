@@ -260,6 +260,10 @@ impl CloudLayout {
                 point_step,
             });
         }
+        if width == 0 || height == 0 {
+            // No points; and no walk over 4 billion empty rows (found by the fuzzer).
+            return Ok(CloudSkips::default());
+        }
         if cloud.data.len() < row_step.saturating_mul(height) {
             return Err(CloudError::DataTooShort {
                 got: cloud.data.len(),
@@ -439,6 +443,21 @@ mod tests {
         assert_eq!(out[0].time_ns, 10_000_000_005);
         assert_eq!(out[1].time_ns, 10_000_000_005 + 99_999_999);
         assert_eq!((out[1].x, out[1].y, out[1].z), (7.0, 8.0, 9.0));
+    }
+
+    #[test]
+    fn a_cloud_of_empty_rows_has_no_points_whatever_its_height() {
+        let (fields, data) = ouster(&[]);
+        let mut c = cloud(fields, &data, 16, 0);
+        c.height = u32::MAX;
+        c.row_step = 0;
+        let layout = CloudLayout::of(&c, None, None).unwrap();
+        let mut out = Vec::new();
+        assert_eq!(
+            layout.read_points(&c, &mut out).unwrap(),
+            CloudSkips::default()
+        );
+        assert!(out.is_empty());
     }
 
     #[test]
