@@ -6,6 +6,9 @@ serialiser and message types):
       reads a bag of `aeos export-bag` and writes its sensors again, by rosbags, as two bags:
       one with the LiDAR as PointCloud2 in livox_ros_driver2's layout, one as
       livox_ros_driver2/msg/CustomMsg (timebase + per-point offset_time, reflectivity u8).
+  drop BAG TOPIC OUT
+      writes BAG again, by rosbags, without TOPIC (a flight without its rotor topic is what a
+      LiDAR fixed to the body records).
   odometry BAG TOPIC TUM
       prints the largest difference between the bag's Odometry on TOPIC and a TUM file
       (stamps exact, as header sec + nanosec; poses to float precision); exits 1 above 1e-9.
@@ -98,6 +101,17 @@ def rewrite(exported, out_pc2, out_custom):
     print(f"rewrote {clouds} clouds into {out_pc2} (PointCloud2) and {out_custom} (CustomMsg)")
 
 
+def drop(bag, topic, out):
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    with AnyReader([Path(bag)], default_typestore=store) as reader, \
+            Writer(Path(out), version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+        keep = [c for c in reader.connections if c.topic != topic]
+        conns = {c.id: writer.add_connection(c.topic, c.msgtype, typestore=store) for c in keep}
+        for conn, stamp, raw in reader.messages(connections=keep):
+            writer.write(conns[conn.id], stamp, raw)
+    print(f"wrote {out} without {topic}")
+
+
 def odometry(bag, topic, tum):
     expected = np.loadtxt(tum, ndmin=2)
     rows, stamps = [], []
@@ -122,7 +136,7 @@ def odometry(bag, topic, tum):
 
 
 if __name__ == "__main__":
-    commands = {"rewrite": (rewrite, 3), "odometry": (odometry, 3)}
+    commands = {"rewrite": (rewrite, 3), "drop": (drop, 3), "odometry": (odometry, 3)}
     if len(sys.argv) < 2 or sys.argv[1] not in commands or len(sys.argv) != 2 + commands[sys.argv[1]][1]:
         sys.exit(__doc__)
     command, _ = commands[sys.argv[1]]

@@ -326,3 +326,88 @@ fn a_real_bag_written_by_other_tools_gives_the_odometry_evo_reads() {
     );
     assert_same_tum(&ours, &evo_tum, 0.0);
 }
+
+#[test]
+fn a_bag_without_a_rotor_imports_as_a_fixed_lidar_and_flies_end_to_end() {
+    let Some(python) = python() else { return };
+    let dir = temp_dir();
+    let domain = Domain::new("bagfixed", Delivery::Realtime);
+    let t = Duration::from_secs(300);
+    let aeos = |args: &[&str]| {
+        let (code, stdout, stderr) = run_aeos(&domain, args, t);
+        assert_eq!(code, 0, "{args:?}\n{stdout}\n{stderr}");
+        stdout
+    };
+    let flight = file_in(&dir, "flight.mcap");
+    aeos(&[
+        "sim",
+        "record",
+        "--scene",
+        "building",
+        "--policy",
+        "still",
+        "--duration",
+        "4",
+        "--out",
+        path_str(&flight),
+    ]);
+    let bag = dir.path().join("bag");
+    aeos(&["export-bag", path_str(&flight), "--out", path_str(&bag)]);
+    let fixed = dir.path().join("fixed");
+    run_python(
+        &python,
+        &[
+            SCRIPT,
+            "drop",
+            path_str(&bag),
+            "/rotor/joint_states",
+            path_str(&fixed),
+        ],
+    );
+    let imported = file_in(&dir, "fixed.mcap");
+    let report = aeos(&["import-bag", path_str(&fixed), "--out", path_str(&imported)]);
+    assert!(report.contains("none: a fixed LiDAR"), "{report}");
+    let out = dir.path().join("lio");
+    aeos(&["lio", path_str(&imported), "--out", path_str(&out)]);
+    // A short flight is nearly straight (no SE(3) alignment exists), and the estimate starts
+    // at the origin: compare each pose's displacement from the first.
+    let positions = |p: &Path| -> Vec<[f64; 3]> {
+        std::fs::read_to_string(p)
+            .expect("a TUM file")
+            .lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(|l| {
+                let v: Vec<f64> = l
+                    .split_whitespace()
+                    .map(|x| x.parse().expect("a number"))
+                    .collect();
+                [v[1], v[2], v[3]]
+            })
+            .collect()
+    };
+    let (estimate, truth) = (
+        positions(&out.join("estimate.tum")),
+        positions(&out.join("groundtruth.tum")),
+    );
+    assert_eq!(estimate.len(), truth.len());
+    assert!(estimate.len() >= 35, "{} poses", estimate.len());
+    let worst = estimate
+        .iter()
+        .zip(&truth)
+        .map(|(e, g)| {
+            (0..3)
+                .map(|k| ((e[k] - estimate[0][k]) - (g[k] - truth[0][k])).powi(2))
+                .sum::<f64>()
+                .sqrt()
+        })
+        .fold(0.0, f64::max);
+    let flown = (0..3)
+        .map(|k| (truth[truth.len() - 1][k] - truth[0][k]).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    assert!(flown > 1.0, "flew {flown} m");
+    assert!(
+        worst < 0.05,
+        "displacement error {worst} m over {flown} m on the fixed-LiDAR import"
+    );
+}

@@ -11,6 +11,8 @@ pub enum OpenLoopPolicy {
     FixedFast,
     /// A new speed drawn uniformly in [-max, max] every scan.
     Random { max_speed: f64 },
+    /// 0 rad/s: the rotor held still, a LiDAR fixed to the body (as on most drones).
+    Still,
 }
 
 impl OpenLoopPolicy {
@@ -19,6 +21,7 @@ impl OpenLoopPolicy {
             "fixed-slow" => Some(Self::FixedSlow),
             "fixed-fast" => Some(Self::FixedFast),
             "random" => Some(Self::Random { max_speed }),
+            "still" => Some(Self::Still),
             _ => None,
         }
     }
@@ -28,6 +31,7 @@ impl OpenLoopPolicy {
             Self::FixedSlow => "fixed-slow",
             Self::FixedFast => "fixed-fast",
             Self::Random { .. } => "random",
+            Self::Still => "still",
         }
     }
 
@@ -37,6 +41,7 @@ impl OpenLoopPolicy {
             Self::FixedSlow => 1.0,
             Self::FixedFast => 8.0,
             Self::Random { max_speed } => rng.range(-max_speed, max_speed),
+            Self::Still => 0.0,
         }
     }
 }

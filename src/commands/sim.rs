@@ -50,7 +50,8 @@ pub enum SimCommand {
 pub struct RecordArgs {
     #[command(flatten)]
     pub flight: FlightArgs,
-    /// fixed-slow (1 rad/s), fixed-fast (8 rad/s) or random.
+    /// fixed-slow (1 rad/s), fixed-fast (8 rad/s), random, or still (0 rad/s: a LiDAR fixed
+    /// to the body).
     #[arg(long, default_value = "fixed-fast")]
     pub policy: String,
     /// Seconds of flight (default: the whole trajectory).
@@ -244,7 +245,7 @@ fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let sensor = args.flight.sensor_model(&SensorSettings::default())?;
     let policy = OpenLoopPolicy::from_name(&args.policy, 10.0).with_context(|| {
         format!(
-            "unknown open-loop policy {:?} (known: fixed-slow, fixed-fast, random)",
+            "unknown open-loop policy {:?} (known: fixed-slow, fixed-fast, random, still)",
             args.policy
         )
     })?;
