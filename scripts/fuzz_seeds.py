@@ -4,6 +4,7 @@
 Velodyne layouts, Livox CustomMsg, Imu, JointState, Odometry).
 
     .venv/bin/python scripts/fuzz_seeds.py fuzz/corpus/ros2_decode
+    .venv/bin/python scripts/fuzz_seeds.py --bag FILE.mcap   # a tiny bag of all of them
 """
 import importlib.util
 import sys
@@ -82,7 +83,29 @@ def seeds():
         "nav_msgs/msg/Odometry"
 
 
+def tiny_bag(path):
+    """A Livox flight in miniature, each message twice, in a one-file MCAP bag: the topics
+    that `aeos import-bag` finds by itself, and a CustomMsg and two clouds more beside them."""
+    topics = {"pointcloud2-livox": "/livox/lidar", "imu": "/livox/imu",
+              "jointstate": "/rotor/joint_states", "odometry": "/ground_truth"}
+    import shutil
+    import tempfile
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    with tempfile.TemporaryDirectory() as tmp:
+        bag = Path(tmp) / "bag"
+        with Writer(bag, version=8, storage_plugin=StoragePlugin.MCAP) as writer:
+            for name, message, msgtype in seeds():
+                topic = topics.get(name, f"/other/{name.replace('-', '_')}")
+                conn = writer.add_connection(topic, msgtype, typestore=store)
+                for k in range(2):
+                    writer.write(conn, 1_000_000_000 + k, store.serialize_cdr(message, msgtype))
+        shutil.copy(next(bag.glob("*.mcap")), path)
+
+
 if __name__ == "__main__":
+    if len(sys.argv) == 3 and sys.argv[1] == "--bag":
+        tiny_bag(sys.argv[2])
+        sys.exit(0)
     if len(sys.argv) != 2:
         sys.exit(__doc__)
     out = Path(sys.argv[1])

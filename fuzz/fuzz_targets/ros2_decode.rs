@@ -1,9 +1,10 @@
-//! The CDR and PointCloud2 decoding of `aeos import-bag` on arbitrary bytes: every message
-//! type it reads, and a cloud's layout and points under each time convention.
+//! The `ros2_decode` fuzz target: [`bodies/ros2_decode.rs`](../bodies/ros2_decode.rs), which the corpus
+//! replay of `tests/fuzz_corpora.rs` runs too.
 #![no_main]
 
 use libfuzzer_sys::fuzz_target;
 
-fuzz_target!(|data: &[u8]| {
-    aeos_replay::ros2::decode_untrusted(data);
-});
+#[path = "../bodies/mod.rs"]
+mod bodies;
+
+fuzz_target!(|data: &[u8]| bodies::ros2_decode::run(data));

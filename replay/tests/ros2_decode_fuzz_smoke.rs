@@ -1,7 +1,7 @@
 //! The smoke run of the `ros2_decode` fuzz target (`fuzz/`; the long runs are cargo-fuzz's):
-//! the seeds decode, every input of the committed corpus (the fuzzer's, minimised, with the
-//! inputs that once failed) returns, and 20,000 mutations of the seeds (bytes flipped, cut,
-//! lengths and counts set to extremes) all return without a panic or a read past the buffer.
+//! the seeds decode, and 20,000 mutations of them (bytes flipped, cut, lengths and counts set
+//! to extremes) all return without a panic or a read past the buffer. The whole committed
+//! corpus is replayed by `tests/fuzz_corpora.rs`.
 
 use std::path::Path;
 
@@ -27,15 +27,6 @@ fn seeds() -> Vec<(String, Vec<u8>)> {
         .into_iter()
         .filter(|(name, _)| name.starts_with("seed-"))
         .collect()
-}
-
-#[test]
-fn every_input_of_the_corpus_returns() {
-    let corpus = corpus();
-    assert!(corpus.iter().any(|(name, _)| name.starts_with("regress-")));
-    for (_, data) in &corpus {
-        decode_untrusted(data);
-    }
 }
 
 #[test]
