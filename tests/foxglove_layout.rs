@@ -75,13 +75,17 @@ fn every_panel_of_the_layout_has_its_data_in_a_flight_log() {
         }
     }
     for (topic, field) in &plotted {
-        let message = bag
-            .messages()
-            .filter_map(Result::ok)
-            .find(|m| &*m.topic == topic)
-            .unwrap_or_else(|| panic!("no message on {topic}"));
+        let mut first = None;
+        bag.for_each_message(|m| {
+            if first.is_none() && m.topic == topic {
+                first = Some(m.data.to_vec());
+            }
+            Ok(())
+        })
+        .expect("readable");
+        let data = first.unwrap_or_else(|| panic!("no message on {topic}"));
         let json: serde_json::Value =
-            serde_json::from_slice(&message.data).unwrap_or_else(|e| panic!("{topic}: {e}"));
+            serde_json::from_slice(&data).unwrap_or_else(|e| panic!("{topic}: {e}"));
         let value = &json[field.as_str()];
         let numeric = value.is_number()
             || value

@@ -3,7 +3,6 @@
 //! `file_source`), one after the other in the order the metadata lists them.
 
 use std::collections::BTreeMap;
-use std::io::BufReader;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
@@ -11,7 +10,7 @@ use mcap::parse_record;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader};
 
-use crate::file_source::{self, FileCursor};
+use crate::file_source;
 use crate::ros2::BagError;
 use crate::FlightLog;
 
@@ -45,18 +44,6 @@ pub struct BagMessageRef<'a> {
     /// Index of this message among its topic's messages in the bag.
     pub index: u64,
     pub data: &'a [u8],
-}
-
-/// One message as stored: its topic, type and CDR bytes.
-#[derive(Debug, Clone)]
-pub struct BagMessage {
-    pub topic: Arc<str>,
-    pub msgtype: Arc<str>,
-    pub encoding: Arc<str>,
-    pub log_time_ns: u64,
-    /// Index of this message among its topic's messages in the bag.
-    pub index: u64,
-    pub data: Vec<u8>,
 }
 
 pub struct Bag {
@@ -129,15 +116,17 @@ impl Bag {
                     }
                 }
                 None => {
-                    for message in messages_of(file) {
-                        let Ok(message) = message else { break };
-                        topics
-                            .entry(message.channel.topic.clone())
-                            .or_insert_with(|| BagTopic {
-                                messages: None,
-                                ..topic_of(&message.channel)
-                            });
-                    }
+                    let mut counts = BTreeMap::new();
+                    let on_channel = |name: &str, msgtype: &str, encoding: &str| {
+                        topics.entry(name.to_string()).or_insert_with(|| BagTopic {
+                            name: name.to_string(),
+                            msgtype: msgtype.to_string(),
+                            encoding: encoding.to_string(),
+                            messages: None,
+                        });
+                    };
+                    // The damage that ends a file is the walk's to report, not the list's.
+                    let _ = walk_file(file, &mut counts, on_channel, |_| Ok(()))?;
                 }
             }
         }
@@ -155,151 +144,83 @@ impl Bag {
         let mut counts = BTreeMap::<Arc<str>, u64>::new();
         let mut ended_by = None;
         for log in &self.files {
-            let mut schemas = BTreeMap::<u16, Arc<str>>::new();
-            let mut channels = BTreeMap::<u16, ChannelNames>::new();
-            let mut reader = LinearReader::new_with_options(log.read_options());
-            let mut source = log.source();
-            let mut read = 0u64;
-            while let Some(event) = reader.next_event() {
-                let record = match event {
-                    Ok(LinearReadEvent::ReadRequest(need)) => {
-                        let got = file_source::read_up_to(&mut source, reader.insert(need))
-                            .map_err(|error| BagError::Io {
-                                path: log.path().to_path_buf(),
-                                error,
-                            })?;
-                        reader.notify_read(got);
-                        continue;
-                    }
-                    Ok(LinearReadEvent::Record { data, opcode }) => parse_record(opcode, data),
-                    Err(e) => Err(e),
-                };
-                let record = match record {
-                    Ok(r) => r,
-                    Err(e) => {
-                        ended_by.get_or_insert(stream_error(log.path(), read, e));
-                        break;
-                    }
-                };
-                match record {
-                    Record::Schema { header, .. } => {
-                        schemas.insert(header.id, header.name.into());
-                    }
-                    Record::Channel(c) => {
-                        let msgtype = schemas
-                            .get(&c.schema_id)
-                            .cloned()
-                            .unwrap_or_else(|| "".into());
-                        channels.insert(c.id, (c.topic.into(), msgtype, c.message_encoding.into()));
-                    }
-                    Record::Message { header, data } => {
-                        read += 1;
-                        let Some((topic, msgtype, encoding)) = channels.get(&header.channel_id)
-                        else {
-                            continue;
-                        };
-                        let count = counts.entry(topic.clone()).or_insert(0);
-                        let index = *count;
-                        *count += 1;
-                        visit(BagMessageRef {
-                            topic,
-                            msgtype,
-                            encoding,
-                            log_time_ns: header.log_time,
-                            index,
-                            data: &data,
-                        })?;
-                    }
-                    _ => {}
-                }
+            if let Some(e) = walk_file(log, &mut counts, |_, _, _| {}, &mut visit)? {
+                ended_by.get_or_insert(e);
             }
         }
         Ok(ended_by)
-    }
-
-    /// Every message, file after file, in file order. A corrupt or truncated file ends its
-    /// part with an error after every message before the damage; the next file is still read.
-    pub fn messages(&self) -> BagMessages<'_> {
-        BagMessages {
-            bag: self,
-            file: 0,
-            stream: None,
-            read_in_file: 0,
-            counts: BTreeMap::new(),
-            names: BTreeMap::new(),
-        }
     }
 }
 
 /// A channel's topic, type and encoding.
 type ChannelNames = (Arc<str>, Arc<str>, Arc<str>);
 
-type Stream<'a> = mcap::io::MessageReader<BufReader<FileCursor<'a>>>;
-
-/// Iterator over a bag's messages; see [`Bag::messages`].
-pub struct BagMessages<'a> {
-    bag: &'a Bag,
-    file: usize,
-    stream: Option<Stream<'a>>,
-    read_in_file: u64,
-    counts: BTreeMap<Arc<str>, u64>,
-    /// Per channel id of the current file: topic, type, encoding.
-    names: BTreeMap<u16, ChannelNames>,
-}
-
-impl Iterator for BagMessages<'_> {
-    type Item = Result<BagMessage, BagError>;
-
-    fn next(&mut self) -> Option<Self::Item> {
-        loop {
-            let log = self.bag.files.get(self.file)?;
-            let stream = self.stream.get_or_insert_with(|| messages_of(log));
-            match stream.next() {
-                None => {}
-                Some(Err(e)) => {
-                    let error = stream_error(log.path(), self.read_in_file, e);
-                    self.next_file();
-                    return Some(Err(error));
-                }
-                Some(Ok(message)) => {
-                    self.read_in_file += 1;
-                    let (topic, msgtype, encoding) = self
-                        .names
-                        .entry(message.channel.id)
-                        .or_insert_with(|| {
-                            let t = topic_of(&message.channel);
-                            (t.name.into(), t.msgtype.into(), t.encoding.into())
-                        })
-                        .clone();
-                    let count = self.counts.entry(topic.clone()).or_insert(0);
-                    let index = *count;
-                    *count += 1;
-                    return Some(Ok(BagMessage {
-                        topic,
-                        msgtype,
-                        encoding,
-                        log_time_ns: message.log_time,
-                        index,
-                        data: message.data.into_owned(),
-                    }));
-                }
+/// One file's records: `on_channel` for each channel as it is met, `visit` for each message
+/// (its index counted in `counts` across files). Returns the damage that ended the file.
+fn walk_file(
+    log: &FlightLog,
+    counts: &mut BTreeMap<Arc<str>, u64>,
+    mut on_channel: impl FnMut(&str, &str, &str),
+    mut visit: impl FnMut(BagMessageRef<'_>) -> Result<(), BagError>,
+) -> Result<Option<BagError>, BagError> {
+    let mut schemas = BTreeMap::<u16, Arc<str>>::new();
+    let mut channels = BTreeMap::<u16, ChannelNames>::new();
+    let mut reader = LinearReader::new_with_options(log.read_options());
+    let mut source = log.source();
+    let mut read = 0u64;
+    while let Some(event) = reader.next_event() {
+        let record = match event {
+            Ok(LinearReadEvent::ReadRequest(need)) => {
+                let got =
+                    file_source::read_up_to(&mut source, reader.insert(need)).map_err(|error| {
+                        BagError::Io {
+                            path: log.path().to_path_buf(),
+                            error,
+                        }
+                    })?;
+                reader.notify_read(got);
+                continue;
             }
-            self.next_file();
+            Ok(LinearReadEvent::Record { data, opcode }) => parse_record(opcode, data),
+            Err(e) => Err(e),
+        };
+        let record = match record {
+            Ok(r) => r,
+            Err(e) => return Ok(Some(stream_error(log.path(), read, e))),
+        };
+        match record {
+            Record::Schema { header, .. } => {
+                schemas.insert(header.id, header.name.into());
+            }
+            Record::Channel(c) => {
+                let msgtype = schemas
+                    .get(&c.schema_id)
+                    .cloned()
+                    .unwrap_or_else(|| "".into());
+                on_channel(&c.topic, &msgtype, &c.message_encoding);
+                channels.insert(c.id, (c.topic.into(), msgtype, c.message_encoding.into()));
+            }
+            Record::Message { header, data } => {
+                read += 1;
+                let Some((topic, msgtype, encoding)) = channels.get(&header.channel_id) else {
+                    continue;
+                };
+                let count = counts.entry(topic.clone()).or_insert(0);
+                let index = *count;
+                *count += 1;
+                visit(BagMessageRef {
+                    topic,
+                    msgtype,
+                    encoding,
+                    log_time_ns: header.log_time,
+                    index,
+                    data: &data,
+                })?;
+            }
+            _ => {}
         }
     }
-}
-
-impl BagMessages<'_> {
-    fn next_file(&mut self) {
-        self.file += 1;
-        self.stream = None;
-        self.read_in_file = 0;
-        self.names.clear();
-    }
-}
-
-fn messages_of(log: &FlightLog) -> Stream<'_> {
-    mcap::io::MessageReader::new_with_options(log.source(), log.read_options())
+    Ok(None)
 }
 
 fn topic_of(channel: &mcap::Channel<'_>) -> BagTopic {

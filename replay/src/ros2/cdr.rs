@@ -38,10 +38,9 @@ pub fn decode<'a, T: Deserialize<'a>>(bytes: &'a [u8]) -> Result<T, CdrError> {
 pub fn encode_into<T: Serialize>(value: &T, out: &mut Vec<u8>) -> Result<(), CdrError> {
     out.clear();
     out.extend_from_slice(&[CDR_LE[0], CDR_LE[1], 0, 0]);
-    let body = cdr_encoding::to_vec::<T, LittleEndian>(value)
-        .map_err(|e| CdrError::Decode(e.to_string()))?;
-    out.extend_from_slice(&body);
-    Ok(())
+    // Straight into `out`: alignment counts from after the header, as the writer starts there.
+    cdr_encoding::to_writer::<T, LittleEndian, _>(&mut *out, value)
+        .map_err(|e| CdrError::Decode(e.to_string()))
 }
 
 #[cfg(test)]

@@ -12,7 +12,7 @@ use aeos_types::{
     SensorModel, PACKET_MAX_POINTS,
 };
 
-use crate::ros2::bag::{Bag, BagMessageRef as BagMessage, BagTopic};
+use crate::ros2::bag::{Bag, BagMessageRef, BagTopic};
 use crate::ros2::cdr::decode;
 use crate::ros2::mapping::{AccelUnitChoice, TopicMapping};
 use crate::ros2::msgs::{self, CustomMsg, Header, JointState, Odometry, PointCloud2};
@@ -168,7 +168,7 @@ impl<'a> Importer<'a> {
         }
     }
 
-    fn message(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn message(&mut self, m: &BagMessageRef, writer: &mut FlightWriter) -> Result<(), BagError> {
         let Some(&role) = self.roles.get(m.topic) else {
             self.report.other_messages += 1;
             return Ok(());
@@ -233,7 +233,7 @@ impl<'a> Importer<'a> {
     }
 
     /// Checks that `stamp` does not go back on its topic.
-    fn stamp_forward(&mut self, role: Role, m: &BagMessage, stamp: u64) -> Result<(), BagError> {
+    fn stamp_forward(&mut self, role: Role, m: &BagMessageRef, stamp: u64) -> Result<(), BagError> {
         let last = &mut self.last_stamp[role as usize];
         if let Some(previous_ns) = *last {
             if stamp < previous_ns {
@@ -251,7 +251,7 @@ impl<'a> Importer<'a> {
         Ok(())
     }
 
-    fn cdr<'m, T: serde::Deserialize<'m>>(m: &BagMessage<'m>) -> Result<T, BagError> {
+    fn cdr<'m, T: serde::Deserialize<'m>>(m: &BagMessageRef<'m>) -> Result<T, BagError> {
         decode(m.data).map_err(|error| BagError::Cdr {
             topic: m.topic.to_string(),
             index: m.index,
@@ -259,7 +259,7 @@ impl<'a> Importer<'a> {
         })
     }
 
-    fn field_error(m: &BagMessage, field: &'static str, reason: String) -> BagError {
+    fn field_error(m: &BagMessageRef, field: &'static str, reason: String) -> BagError {
         BagError::Field {
             topic: m.topic.to_string(),
             index: m.index,
@@ -268,7 +268,11 @@ impl<'a> Importer<'a> {
         }
     }
 
-    fn point_cloud(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn point_cloud(
+        &mut self,
+        m: &BagMessageRef,
+        writer: &mut FlightWriter,
+    ) -> Result<(), BagError> {
         let cloud: PointCloud2<'_> = Self::cdr(m)?;
         let cloud_error = |error| BagError::Cloud {
             topic: m.topic.to_string(),
@@ -291,7 +295,7 @@ impl<'a> Importer<'a> {
         self.write_packets(stamp, writer)
     }
 
-    fn custom_msg(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn custom_msg(&mut self, m: &BagMessageRef, writer: &mut FlightWriter) -> Result<(), BagError> {
         let msg: CustomMsg = Self::cdr(m)?;
         if msg.point_num as usize != msg.points.len() {
             return Err(Self::field_error(
@@ -382,7 +386,7 @@ impl<'a> Importer<'a> {
         Ok(())
     }
 
-    fn imu(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn imu(&mut self, m: &BagMessageRef, writer: &mut FlightWriter) -> Result<(), BagError> {
         let msg: msgs::Imu = Self::cdr(m)?;
         let stamp = stamp_or(&msg.header, m.log_time_ns);
         let a = msg.linear_acceleration;
@@ -430,7 +434,7 @@ impl<'a> Importer<'a> {
         Ok(())
     }
 
-    fn rotor(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn rotor(&mut self, m: &BagMessageRef, writer: &mut FlightWriter) -> Result<(), BagError> {
         let msg: JointState = Self::cdr(m)?;
         let joint = match self.rotor_joint {
             Some(j) => j,
@@ -512,7 +516,7 @@ impl<'a> Importer<'a> {
         Ok(())
     }
 
-    fn truth(&mut self, m: &BagMessage, writer: &mut FlightWriter) -> Result<(), BagError> {
+    fn truth(&mut self, m: &BagMessageRef, writer: &mut FlightWriter) -> Result<(), BagError> {
         let msg: Odometry = Self::cdr(m)?;
         let stamp = stamp_or(&msg.header, m.log_time_ns);
         let p = msg.pose.pose.position;
@@ -561,7 +565,7 @@ impl<'a> Importer<'a> {
 
     fn note_skips(
         &mut self,
-        m: &BagMessage,
+        m: &BagMessageRef,
         non_finite: usize,
         field: Option<&'static str>,
         bad_time: usize,

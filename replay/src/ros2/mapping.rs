@@ -179,9 +179,8 @@ impl TopicMapping {
             let candidates: Vec<&BagTopic> = topics
                 .iter()
                 .filter(|t| types.contains(&t.msgtype.as_str()) && t.encoding == "cdr")
-                .filter(|t| {
-                    preferred.is_empty() || role != "truth" || preferred.contains(&t.name.as_str())
-                })
+                // The truth only by name: an Odometry in a bag is usually an estimate.
+                .filter(|t| role != "truth" || preferred.contains(&t.name.as_str()))
                 .collect();
             match candidates.as_slice() {
                 [one] => Ok(Some(one.name.clone())),

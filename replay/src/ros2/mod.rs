@@ -15,7 +15,7 @@ pub mod msgs;
 pub mod point_cloud;
 mod trajectory;
 
-pub use bag::{Bag, BagMessage, BagMessageRef, BagTopic};
+pub use bag::{Bag, BagMessageRef, BagTopic};
 pub use error::BagError;
 pub use export::{
     BagWriter, ExportReport, IMU_TOPIC, LIDAR_TOPIC, ODOMETRY_TOPIC, REGISTERED_TOPIC, ROTOR_TOPIC,

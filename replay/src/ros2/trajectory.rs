@@ -41,15 +41,11 @@ pub fn odometry_poses(
         });
     }
     let mut poses = Vec::new();
-    for message in bag.messages() {
-        let message = match message {
-            Ok(m) => m,
-            Err(e) => return Ok((poses, Some(e))),
-        };
-        if &*message.topic != topic {
-            continue;
+    let ended_by = bag.for_each_message(|message| {
+        if message.topic != topic {
+            return Ok(());
         }
-        let odometry: Odometry = decode(&message.data).map_err(|error| BagError::Cdr {
+        let odometry: Odometry = decode(message.data).map_err(|error| BagError::Cdr {
             topic: topic.to_string(),
             index: message.index,
             error,
@@ -61,6 +57,7 @@ pub fn odometry_poses(
             position: [p.x, p.y, p.z],
             orientation: [q.x, q.y, q.z, q.w],
         });
-    }
-    Ok((poses, None))
+        Ok(())
+    })?;
+    Ok((poses, ended_by))
 }
