@@ -23,6 +23,8 @@ pub struct OnboardConfig {
     pub uncertainty: aeos_uncertainty::UncertaintyConfig,
     pub controller: aeos_controller::ControllerConfig,
     pub sim: crate::services::sim::SimServiceConfig,
+    /// The Mid-360 driver (`aeos service livox`), and the simulator's `livox-udp` output.
+    pub livox: aeos_livox::LivoxConfig,
 }
 
 /// How `aeos up` keeps its services running.

@@ -37,6 +37,8 @@ pub enum ServiceName {
     Controller,
     /// The simulator in real time: publishes sensor/* and sim/ground_truth, obeys control/motor.
     Sim,
+    /// The Livox Mid-360 on Ethernet: its datagrams -> sensor/lidar and sensor/imu.
+    Livox,
 }
 
 pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
@@ -69,8 +71,9 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
         }
         ServiceName::Sim => {
             let sensor = config.sensor_model()?;
-            crate::services::sim::run(&bus, config.sim, sensor)?
+            crate::services::sim::run(&bus, config.sim, sensor, &config.livox)?
         }
+        ServiceName::Livox => crate::services::livox::run(&bus, config.livox)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -83,6 +86,7 @@ fn service_node_name(name: ServiceName) -> &'static str {
         ServiceName::Uncertainty => "uncertainty",
         ServiceName::Controller => "controller",
         ServiceName::Sim => "sim",
+        ServiceName::Livox => "livox",
     }
 }
 

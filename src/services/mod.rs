@@ -8,6 +8,7 @@
 
 pub mod bus_ports;
 pub mod error_log;
+pub mod livox;
 pub mod lio_journal;
 pub mod runner;
 pub mod sim;

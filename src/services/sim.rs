@@ -5,8 +5,13 @@ use aeos_sim::{Sim, SimConfig};
 use aeos_types::{GroundTruth, LidarPacket, Message, MotorCommand, RawEncoder, RawImu, Stage};
 use serde::{Deserialize, Serialize};
 
+use std::net::Ipv4Addr;
+
+use aeos_livox::emulator::Mid360Emulator;
+use aeos_livox::TimestampType;
 use aeos_sim::FlightPlan;
 use aeos_types::SensorModel;
+use anyhow::Context;
 
 /// `[sim]` of the onboard configuration: what `aeos service sim` flies.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -30,6 +35,18 @@ pub struct SimServiceConfig {
     /// Fly the scene's path as a pilot would: speed changes, hovers, looking around
     /// (default false: one cruise speed, the nose on the path).
     pub human_like: bool,
+    /// Where the LiDAR and IMU go: `bus` (default: `sensor/lidar` and `sensor/imu`) or
+    /// `livox-udp` (Mid-360 datagrams on loopback from the ports of `[livox]`, for
+    /// `aeos service livox` to receive; the simulator waits up to 10 s for its
+    /// configuration command first). The encoder and the truth stay on the bus.
+    pub output: SimOutput,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SimOutput {
+    Bus,
+    LivoxUdp,
 }
 
 impl Default for SimServiceConfig {
@@ -44,13 +61,19 @@ impl Default for SimServiceConfig {
             trajectory: None,
             motion: None,
             human_like: false,
+            output: SimOutput::Bus,
         }
     }
 }
 
 /// The simulator as a process: publishes `sensor/*` and `sim/ground_truth` on the sensors'
 /// own schedule, and turns the rotor as `control/motor` says.
-pub fn run(bus: &Bus, config: SimServiceConfig, sensor: SensorModel) -> anyhow::Result<()> {
+pub fn run(
+    bus: &Bus,
+    config: SimServiceConfig,
+    sensor: SensorModel,
+    livox: &aeos_livox::LivoxConfig,
+) -> anyhow::Result<()> {
     if !(config.speed > 0.0 && config.speed.is_finite()) {
         anyhow::bail!(
             "[sim] speed must be a positive factor, got {}",
@@ -74,15 +97,27 @@ pub fn run(bus: &Bus, config: SimServiceConfig, sensor: SensorModel) -> anyhow::
     };
     let mut sim = Sim::new(scene, trajectory, sim_config)?;
     let mut frame = sim.new_frame();
+    let sensors = match config.output {
+        SimOutput::Bus => Sensors::Bus {
+            packets: bus.publisher::<LidarPacket>()?,
+            imu: bus.publisher::<RawImu>()?,
+        },
+        SimOutput::LivoxUdp => Sensors::Livox(Box::new(
+            Mid360Emulator::bind(Ipv4Addr::LOCALHOST, livox, TimestampType::Ptp)
+                .context("sim: the Mid-360's ports for output = \"livox-udp\"")?,
+        )),
+    };
     let mut out = Outputs {
-        packets: bus.publisher::<LidarPacket>()?,
-        imu: bus.publisher::<RawImu>()?,
+        sensors,
         encoder: bus.publisher::<RawEncoder>()?,
         truth: bus.publisher::<GroundTruth>()?,
     };
     let commands = bus.subscriber::<MotorCommand>()?;
     let mut status = StatusReporter::new(bus, "sim", Duration::from_secs(1))?;
-    wait_for_ingest(bus, &out.packets);
+    match &mut out.sensors {
+        Sensors::Bus { packets, .. } => wait_for_ingest(bus, packets),
+        Sensors::Livox(emulator) => wait_for_driver(bus, emulator)?,
+    }
     let mut command = None;
     let t0 = sim.time_ns();
     let wall0 = monotonic_ns() + 100_000_000;
@@ -108,9 +143,17 @@ pub fn run(bus: &Bus, config: SimServiceConfig, sensor: SensorModel) -> anyhow::
     Ok(())
 }
 
+/// Where the LiDAR packets and IMU samples go.
+enum Sensors {
+    Bus {
+        packets: Publisher<LidarPacket>,
+        imu: Publisher<RawImu>,
+    },
+    Livox(Box<Mid360Emulator>),
+}
+
 struct Outputs {
-    packets: Publisher<LidarPacket>,
-    imu: Publisher<RawImu>,
+    sensors: Sensors,
     encoder: Publisher<RawEncoder>,
     truth: Publisher<GroundTruth>,
 }
@@ -144,7 +187,12 @@ impl Outputs {
                 0 => {
                     let mut m = frame.imu[i];
                     m.trace.stamp(Stage::Source, now);
-                    self.imu.publish_copy(&m)?;
+                    match &mut self.sensors {
+                        Sensors::Bus { imu, .. } => {
+                            imu.publish_copy(&m)?;
+                        }
+                        Sensors::Livox(emulator) => emulator.send_imu(&m)?,
+                    }
                     i += 1;
                 }
                 1 => {
@@ -154,12 +202,20 @@ impl Outputs {
                     e += 1;
                 }
                 _ => {
-                    let mut loan = self.packets.loan_zeroed()?;
-                    let used = packets[p].used_len();
-                    bytemuck::bytes_of_mut(&mut *loan)[..used]
-                        .copy_from_slice(&bytemuck::bytes_of(&*packets[p])[..used]);
-                    loan.trace.stamp(Stage::Source, now);
-                    loan.send()?;
+                    match &mut self.sensors {
+                        Sensors::Bus { packets: out, .. } => {
+                            let mut loan = out.loan_zeroed()?;
+                            let used = packets[p].used_len();
+                            bytemuck::bytes_of_mut(&mut *loan)[..used]
+                                .copy_from_slice(&bytemuck::bytes_of(&*packets[p])[..used]);
+                            loan.trace.stamp(Stage::Source, now);
+                            loan.send()?;
+                        }
+                        Sensors::Livox(emulator) => {
+                            emulator.send_points(&packets[p])?;
+                            emulator.serve_commands()?;
+                        }
+                    }
                     p += 1;
                 }
             }
@@ -172,17 +228,19 @@ impl Outputs {
     }
 
     fn sent(&self) -> u64 {
-        self.packets.stats().sent
-            + self.imu.stats().sent
-            + self.encoder.stats().sent
-            + self.truth.stats().sent
+        let sensors = match &self.sensors {
+            Sensors::Bus { packets, imu } => packets.stats().sent + imu.stats().sent,
+            Sensors::Livox(_) => 0,
+        };
+        sensors + self.encoder.stats().sent + self.truth.stats().sent
     }
 
     fn dropped(&self) -> u64 {
-        self.packets.stats().dropped
-            + self.imu.stats().dropped
-            + self.encoder.stats().dropped
-            + self.truth.stats().dropped
+        let sensors = match &self.sensors {
+            Sensors::Bus { packets, imu } => packets.stats().dropped + imu.stats().dropped,
+            Sensors::Livox(_) => 0,
+        };
+        sensors + self.encoder.stats().dropped + self.truth.stats().dropped
     }
 }
 
@@ -202,4 +260,21 @@ fn wait_for_ingest(bus: &Bus, packets: &Publisher<LidarPacket>) {
     }
     packets.wake_subscribers();
     std::thread::sleep(Duration::from_millis(300));
+}
+
+/// Waits (up to 10 s) for `aeos service livox` to configure the emulated sensor, as it does
+/// at start: then its sockets are open and the flight's first datagrams reach it.
+fn wait_for_driver(bus: &Bus, emulator: &mut Mid360Emulator) -> anyhow::Result<()> {
+    let deadline = monotonic_ns() + 10_000_000_000;
+    while emulator.commands_answered() == 0
+        && monotonic_ns() < deadline
+        && !bus.termination_requested()
+    {
+        emulator.serve_commands()?;
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    if emulator.commands_answered() == 0 {
+        tracing::warn!("sim: no configuration command from a Livox driver in 10 s; sending anyway");
+    }
+    Ok(())
 }

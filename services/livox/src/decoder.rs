@@ -31,6 +31,23 @@ impl Stream {
     }
 }
 
+/// Whether a datagram went into the packet.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Append {
+    Added(Decoded),
+    /// It does not fit this packet; nothing was consumed.
+    Full,
+}
+
+/// An empty packet always has room for one datagram: `check` bounds `dot_num` by the
+/// packet's capacity and a lone datagram's span by 65535 x 100 ns.
+fn unreachable_full() -> Result<Decoded, PacketFault> {
+    Err(PacketFault::TooManyPoints {
+        dot_num: u16::MAX,
+        max: PACKET_MAX_POINTS,
+    })
+}
+
 /// What a good datagram held.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Decoded {
@@ -80,27 +97,72 @@ impl Mid360Decoder {
         self.timestamp_type
     }
 
-    /// A point-cloud datagram into `out` (`time_ns`, `sensor_id`, `len`, `points`; the
-    /// trace is the caller's). On a fault `out` is untouched.
+    /// A point-cloud datagram into `out` alone (`time_ns`, `sensor_id`, `len`, `points`;
+    /// the trace is the caller's). On a fault `out` is untouched.
     pub fn decode_points(
         &mut self,
         datagram: &[u8],
         out: &mut LidarPacket,
     ) -> Result<Decoded, PacketFault> {
-        let result = self.check(datagram, Stream::Points);
-        let (header, data_type) = self.counted(Stream::Points, result)?;
-        let payload = &datagram[HEADER_LEN..];
+        let len = out.len;
+        out.len = 0;
+        match self.append_points(datagram, out) {
+            Ok(Append::Added(decoded)) => Ok(decoded),
+            Ok(Append::Full) => unreachable_full(),
+            Err(fault) => {
+                out.len = len;
+                Err(fault)
+            }
+        }
+    }
+
+    /// A point-cloud datagram appended to the points already in `out` (several datagrams
+    /// that arrive together go out as one packet). [`Append::Full`] when it does not fit
+    /// (no room, or its time is before the packet's): nothing is consumed, send `out` and
+    /// append again to an empty one. On a fault `out` is untouched.
+    pub fn append_points(
+        &mut self,
+        datagram: &[u8],
+        out: &mut LidarPacket,
+    ) -> Result<Append, PacketFault> {
+        let (header, data_type) = match self.check(datagram, Stream::Points) {
+            Ok(checked) => checked,
+            Err(fault) => {
+                self.counters.record(Stream::Points.name(), &fault);
+                return Err(fault);
+            }
+        };
         let count = usize::from(header.dot_num);
+        let start = (out.len as usize).min(PACKET_MAX_POINTS);
+        let base_ns = if start == 0 {
+            0
+        } else {
+            match header.timestamp_ns.checked_sub(out.time_ns) {
+                Some(base) => base,
+                None => return Ok(Append::Full),
+            }
+        };
+        let span_ns = base_ns + header.point_interval_ns() * u64::from(header.dot_num);
+        if start + count > PACKET_MAX_POINTS || span_ns > u64::from(u32::MAX) {
+            return Ok(Append::Full);
+        }
+        if let Err(fault) = self.advance_counter(Stream::Points, header.udp_cnt) {
+            self.counters.record(Stream::Points.name(), &fault);
+            return Err(fault);
+        }
         crate::points::decode(
             data_type,
-            payload,
+            &datagram[HEADER_LEN..],
+            base_ns,
             header.point_interval_ns(),
-            &mut out.points[..count],
+            &mut out.points[start..start + count],
         );
-        out.time_ns = header.timestamp_ns;
-        out.sensor_id = self.sensor_id;
-        out.len = count as u32;
-        Ok(self.accepted(Stream::Points, &header, count))
+        if start == 0 {
+            out.time_ns = header.timestamp_ns;
+            out.sensor_id = self.sensor_id;
+        }
+        out.len = (start + count) as u32;
+        Ok(Append::Added(self.accepted(Stream::Points, &header, count)))
     }
 
     /// An IMU datagram into `out` (in g and rad/s, as sent). On a fault `out` is untouched.

@@ -6,9 +6,16 @@ use aeos_types::RawLidarPoint;
 
 use crate::header::DataType;
 
-/// Decodes `count` points of `data_type` from `payload` into `out`; point `i` is at
-/// `i * interval_ns` after the packet's timestamp. The caller has checked the sizes.
-pub fn decode(data_type: DataType, payload: &[u8], interval_ns: u64, out: &mut [RawLidarPoint]) {
+/// Decodes the points of `data_type` in `payload` into `out`; point `i` is at
+/// `base_ns + i * interval_ns` after the output packet's time. The caller has checked the
+/// sizes.
+pub fn decode(
+    data_type: DataType,
+    payload: &[u8],
+    base_ns: u64,
+    interval_ns: u64,
+    out: &mut [RawLidarPoint],
+) {
     let item = data_type.item_len();
     for (i, (bytes, point)) in payload.chunks_exact(item).zip(out.iter_mut()).enumerate() {
         let (x, y, z, rest) = match data_type {
@@ -31,7 +38,7 @@ pub fn decode(data_type: DataType, payload: &[u8], interval_ns: u64, out: &mut [
             y: y as f32,
             z: z as f32,
             intensity: f32::from(rest[0]),
-            offset_ns: (i as u64 * interval_ns).min(u64::from(u32::MAX)) as u32,
+            offset_ns: (base_ns + i as u64 * interval_ns).min(u64::from(u32::MAX)) as u32,
             tag: u32::from(rest[1]),
         };
     }
@@ -102,7 +109,7 @@ mod tests {
             let mut bytes = vec![0u8; points.len() * data_type.item_len()];
             encode(data_type, &points, &mut bytes);
             let mut back = [bytemuck::Zeroable::zeroed(); 2];
-            decode(data_type, &bytes, 5000, &mut back);
+            decode(data_type, &bytes, 0, 5000, &mut back);
             for (a, b) in points.iter().zip(&back) {
                 for (u, v) in [(a.x, b.x), (a.y, b.y), (a.z, b.z)] {
                     assert!(f64::from((u - v).abs()) <= unit / 2.0 + 1e-6, "{u} -> {v}");
@@ -136,7 +143,7 @@ mod tests {
             &mut bytes,
         );
         let mut back = [bytemuck::Zeroable::zeroed(); 2];
-        decode(DataType::CartesianLow, &bytes, 0, &mut back);
+        decode(DataType::CartesianLow, &bytes, 0, 0, &mut back);
         assert_eq!((back[0].x, back[0].z), (0.0, 0.0));
         assert!(back[1].x > 327.0 && back[1].y < -327.0);
     }

@@ -216,3 +216,38 @@ proptest! {
         }
     }
 }
+
+#[test]
+fn datagrams_that_arrive_together_go_out_as_one_packet_with_the_same_points() {
+    use aeos_livox::decoder::Append;
+    let packet = scan_packet(2000, 5000.0);
+    let mut packetizer = Mid360Packetizer::new(DataType::CartesianHigh, TimestampType::Ptp);
+    let grams = datagrams(&mut packetizer, &packet);
+    let mut decoder = Mid360Decoder::new(true, 0);
+    let mut batch: Box<LidarPacket> = bytemuck::zeroed_box();
+    for gram in &grams {
+        assert!(matches!(
+            decoder.append_points(gram, &mut batch),
+            Ok(Append::Added(_))
+        ));
+    }
+    assert_eq!(batch.len, 2000);
+    assert_eq!(batch.time_ns, packet.time_ns);
+    let mut alone = Mid360Decoder::new(true, 0);
+    let one_by_one = decode_all(&mut alone, &grams);
+    for ((t, p), q) in one_by_one.iter().zip(batch.points()) {
+        assert_eq!(*t, batch.time_ns + u64::from(q.offset_ns));
+        assert_eq!((p.x, p.y, p.z), (q.x, q.y, q.z));
+    }
+    // A full packet refuses the next datagram without consuming it.
+    let mut more = datagrams(&mut packetizer, &packet);
+    let Ok(Append::Full) = decoder.append_points(&more[0], &mut batch) else {
+        panic!("a 2000-point packet took 96 more");
+    };
+    batch.len = 0;
+    assert!(matches!(
+        decoder.append_points(&more.remove(0), &mut batch),
+        Ok(Append::Added(_))
+    ));
+    assert_eq!(decoder.counters().lost_packets, 0);
+}

@@ -65,8 +65,15 @@ pub fn fly(
         "--config".to_string(),
         out.join("onboard.toml").display().to_string(),
     ];
+    // `[sim] output = "livox-udp"`: the sensor data goes through the Mid-360 driver.
+    let through_livox = table
+        .get("sim")
+        .and_then(|sim| sim.get("output"))
+        .and_then(|output| output.as_str())
+        == Some("livox-udp");
     let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
         .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
+        .chain(through_livox.then(|| service_entry("livox", None, false)))
         .chain(std::iter::once(service_entry(
             "record",
             Some(&record),
