@@ -180,7 +180,8 @@ mod tests {
 
     #[test]
     fn each_error_names_its_field() {
-        let cases: [(&str, fn(&mut MavlinkServiceConfig)); 7] = [
+        type Spoil = fn(&mut MavlinkServiceConfig);
+        let cases: [(&str, Spoil); 7] = [
             ("address", |c| c.address = "tcp://localhost".into()),
             ("system_id", |c| c.system_id = 0),
             ("component_id", |c| c.component_id = 0),

@@ -1,15 +1,15 @@
 //! Odometry to the autopilot: `lio/odometry` as MAVLink `ODOMETRY` (#331) in PX4's
 //! external-vision conventions, with HEARTBEAT, the autopilot's liveness and TIMESYNC.
 //!
-//! - [`frames`]: our z-up world and FLU body to PX4's `MAV_FRAME_LOCAL_FRD` and
+//! - [`frames`] - our z-up world and FLU body to PX4's `MAV_FRAME_LOCAL_FRD` and
 //!   `MAV_FRAME_BODY_FRD`, and the covariance into MAVLink's order.
-//! - [`odometry`]: one `ODOMETRY` from one `Odometry` (quality, reset counter).
-//! - [`liveness`]: our heartbeat's schedule, the autopilot seen or lost.
-//! - [`timesync`]: TIMESYNC answered and measured.
-//! - [`config`]: [`MavlinkServiceConfig`].
-//! - [`link`]: [`MavlinkLink`], the connection with its receive thread; usable without the
+//! - [`odometry`] - one `ODOMETRY` from one `Odometry` (quality, reset counter).
+//! - [`liveness`] - our heartbeat's schedule, the autopilot seen or lost.
+//! - [`timesync`] - TIMESYNC answered and measured.
+//! - [`config`] - the service's configuration, [`MavlinkServiceConfig`].
+//! - [`link`] - [`MavlinkLink`], the connection with its receive thread; usable without the
 //!   bus.
-//! - [`service`]: [`run`], the process loop on the bus.
+//! - [`service`] - [`run`], the process loop on the bus.
 //!
 //! See `docs/mavlink.md` for the conventions and their sources.
 
