@@ -7,7 +7,7 @@
 //! one-way delays, so by at most half its round trip `(t4 − t1) − (t3 − t2)`.
 //!
 //! The filter keeps the last `window` exchanges (default 128: 25.6 s at 5 Hz), splits them
-//! into blocks of [`BLOCK`] consecutive exchanges and keeps each block's minimum-round-trip
+//! into blocks of [`BLOCK`] consecutive exchanges (fewer while the window fills) and keeps each block's minimum-round-trip
 //! exchange (queueing delays only ever add, so the fastest exchange is the most symmetric).
 //! A least-squares line `offset = a + b · mcu_time` through those minima gives the drift `b`
 //! (the MCU crystal's skew); the intercept is their weighted mean along that slope, weighted
@@ -43,7 +43,7 @@ impl Default for ClockSyncConfig {
         Self {
             window: 128,
             max_rtt_ns: 20_000_000,
-            min_skew_span_ns: 1_000_000_000,
+            min_skew_span_ns: 3_000_000_000,
             max_skew_ppm: 500.0,
             reset_after_ns: 20_000_000,
         }
@@ -250,11 +250,13 @@ impl ClockSync {
         let window = self.config.window;
         let at = |i: usize| self.samples[(self.head + i) % window];
         // The minimum-round-trip exchange of each block of BLOCK consecutive exchanges.
-        let mut points = [Stored::default(); MAX_WINDOW / BLOCK + 1];
+        // Blocks shrink while the window fills, so that there are about 8 points.
+        let block = (self.len / 8).clamp(1, BLOCK);
+        let mut points = [Stored::default(); MAX_WINDOW];
         let mut n = 0;
         let mut start = 0;
         while start < self.len {
-            let end = (start + BLOCK).min(self.len);
+            let end = (start + block).min(self.len);
             let mut best = at(start);
             for i in start + 1..end {
                 if at(i).rtt < best.rtt {

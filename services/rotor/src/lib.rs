@@ -15,3 +15,8 @@
 pub mod clock_sync;
 pub mod frame;
 pub mod messages;
+pub mod link;
+pub mod mcu_sim;
+
+#[cfg(test)]
+mod test_harness;
