@@ -94,9 +94,13 @@ pub enum SyncOutcome {
     /// Inconsistent stamps (reply before request, MCU turnaround negative).
     RejectedInvalid,
     /// Round trip beyond `max_rtt_ns`.
-    RejectedRtt { rtt_ns: i64 },
+    RejectedRtt {
+        rtt_ns: i64,
+    },
     /// The exchange disagreed with the model by `jump_ns`: the window restarted from it.
-    Reset { jump_ns: i64 },
+    Reset {
+        jump_ns: i64,
+    },
 }
 
 #[derive(Debug, Clone, Copy, Default)]
@@ -271,10 +275,12 @@ impl ClockSync {
         let (x_ref, y_ref) = (newest.x, newest.y);
         let rel = |s: &Stored| ((s.x - x_ref) as f64, (s.y - y_ref) as f64);
         let worst = points.iter().map(|s| s.rtt).max().unwrap_or(0);
-        let (x_min, x_max) = points.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |m, s| {
-            let x = rel(s).0;
-            (m.0.min(x), m.1.max(x))
-        });
+        let (x_min, x_max) = points
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |m, s| {
+                let x = rel(s).0;
+                (m.0.min(x), m.1.max(x))
+            });
         let (mut a, mut b);
         if n >= 2 && x_max - x_min >= self.config.min_skew_span_ns as f64 {
             let k = n as f64;
@@ -290,7 +296,11 @@ impl ClockSync {
             let max_b = self.config.max_skew_ppm * 1e-6;
             if !(b.abs() <= max_b) {
                 self.counters.skew_clamped += 1;
-                b = if b.is_nan() { 0.0 } else { b.clamp(-max_b, max_b) };
+                b = if b.is_nan() {
+                    0.0
+                } else {
+                    b.clamp(-max_b, max_b)
+                };
             }
             // The intercept from the block minima again, now weighted toward the smallest
             // round trips (the line's slope stays the unweighted fit's).
@@ -392,8 +402,8 @@ mod tests {
                     let q = t4 + k * period_ns / 10;
                     let mcu = clock.mcu_us(q);
                     // The true host time of that MCU microsecond's start.
-                    let truth = ((mcu as f64 * 1000.0 - clock.offset_ns) / (1.0 + clock.skew))
-                        .ceil();
+                    let truth =
+                        ((mcu as f64 * 1000.0 - clock.offset_ns) / (1.0 + clock.skew)).ceil();
                     let got = sync.to_host_ns(mcu).unwrap() as f64;
                     worst = worst.max((got - truth).abs());
                     sum += got - truth;

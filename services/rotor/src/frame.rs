@@ -381,7 +381,10 @@ mod tests {
         let got = decode_all(&mut d, &[&stream[..50], &stream[50..]]);
         assert_eq!(
             got,
-            vec![Err(FrameError::Oversize { max: MAX_ENCODED }), Ok(a.to_vec())]
+            vec![
+                Err(FrameError::Oversize { max: MAX_ENCODED }),
+                Ok(a.to_vec())
+            ]
         );
         assert_eq!(d.counters().oversize, 1);
         assert_eq!(d.counters().discarded_bytes, 3 * MAX_ENCODED as u64);

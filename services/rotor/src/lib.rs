@@ -13,10 +13,13 @@
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::print_stdout)]
 
 pub mod clock_sync;
+pub mod config;
+pub mod driver;
 pub mod frame;
-pub mod messages;
 pub mod link;
 pub mod mcu_sim;
+pub mod messages;
+pub mod serial;
 
 #[cfg(test)]
 mod test_harness;

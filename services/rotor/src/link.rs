@@ -85,30 +85,55 @@ pub struct ImuSample {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Fault {
     /// No valid frame for `silent_ns`.
-    Stale { silent_ns: u64 },
+    Stale {
+        silent_ns: u64,
+    },
     /// The transport was lost (port closed or gone).
     Disconnected,
     Frame(FrameError),
-    UnknownVersion { version: u8 },
-    UnknownType { kind: u8 },
-    BadLength { kind: u8, expected: usize, got: usize },
+    UnknownVersion {
+        version: u8,
+    },
+    UnknownType {
+        kind: u8,
+    },
+    BadLength {
+        kind: u8,
+        expected: usize,
+        got: usize,
+    },
     /// Frames from the MCU were lost: `got` came where `expected` was due.
-    SequenceGap { expected: u16, got: u16, lost: u16 },
+    SequenceGap {
+        expected: u16,
+        got: u16,
+        lost: u16,
+    },
     /// The MCU's time went back: it rebooted.
-    McuReboot { from_us: u64, to_us: u64 },
+    McuReboot {
+        from_us: u64,
+        to_us: u64,
+    },
     /// The MCU's heartbeat says its watchdog holds the motor at the safe speed.
     McuWatchdog,
     McuMotorFault,
     McuEncoderFault,
     /// The MCU dropped frames from the host (its counters rose to these).
-    McuRxErrors { crc_errors: u32, dropped: u32 },
+    McuRxErrors {
+        crc_errors: u32,
+        dropped: u32,
+    },
     /// The MCU rejected a command (not finite) or clamped it to its limit.
     McuCommandRejected,
     McuSpeedClamped,
     /// The encoder reports another resolution than configured.
-    TicksPerRev { expected: u32, got: u32 },
+    TicksPerRev {
+        expected: u32,
+        got: u32,
+    },
     /// The clock filter restarted after a jump of the MCU's time base.
-    ClockJump { jump_ns: i64 },
+    ClockJump {
+        jump_ns: i64,
+    },
 }
 
 impl Fault {
@@ -146,7 +171,9 @@ pub enum LinkEvent {
     Heartbeat(McuHeartbeat),
     Fault(Fault),
     /// Valid frames arrive again after the link was stale.
-    Recovered { silent_ns: u64 },
+    Recovered {
+        silent_ns: u64,
+    },
 }
 
 /// Counters of a [`Link`] (the frame decoder's are merged in).
@@ -333,7 +360,10 @@ impl Link {
     /// non-finite speed is refused (returns false).
     pub fn set_motor_speed(&mut self, angular_velocity: f64, now_ns: u64) -> bool {
         if !angular_velocity.is_finite() {
-            tracing::warn!(angular_velocity, "rotor link: non-finite motor command refused");
+            tracing::warn!(
+                angular_velocity,
+                "rotor link: non-finite motor command refused"
+            );
             return false;
         }
         let speed = angular_velocity.clamp(f64::from(f32::MIN), f64::from(f32::MAX)) as f32;
@@ -528,8 +558,7 @@ impl Link {
                 on_event(LinkEvent::Heartbeat(m));
             }
             Up::SyncReply(m) => {
-                let Some(slot) = self.pending_sync.iter().position(|&t| t == m.host_time_ns)
-                else {
+                let Some(slot) = self.pending_sync.iter().position(|&t| t == m.host_time_ns) else {
                     self.counters.sync_unmatched += 1;
                     return;
                 };
@@ -777,7 +806,10 @@ mod tests {
             .find(|s| (s.speed_rad_s - 4.0).abs() < 1e-3)
             .unwrap();
         let ramp_ms = (reached.host_time_ns - t0) as f64 / 1e6;
-        assert!((119.0..=125.0).contains(&ramp_ms), "4 rad/s after {ramp_ms} ms");
+        assert!(
+            (119.0..=125.0).contains(&ramp_ms),
+            "4 rad/s after {ramp_ms} ms"
+        );
         // Every sample's host time is the true time of its reading, within the bound.
         let clock = h.mcu.config().clock;
         let mut worst = 0i64;

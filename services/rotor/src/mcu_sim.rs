@@ -11,9 +11,7 @@ use aeos_sim::motion::{EncoderSynth, Motor, MotorLimits, DEFAULT_TICKS_PER_REV};
 use aeos_sim::SimRng;
 
 use crate::frame::{encode_frame, FrameDecoder, MAX_WIRE};
-use crate::messages::{
-    status, Down, Encoder, Imu, McuHeartbeat, SyncReply, Up, MAX_MESSAGE_LEN,
-};
+use crate::messages::{status, Down, Encoder, Imu, McuHeartbeat, SyncReply, Up, MAX_MESSAGE_LEN};
 
 /// The MCU's clock against true time: `mcu_ns = offset_ns + true_ns · (1 + skew_ppm·1e-6)`,
 /// read in whole microseconds.
@@ -451,7 +449,11 @@ mod tests {
         assert_eq!(mcu.counters().watchdog_trips, 1);
         // The motor goes to the safe speed within delay + ramp: (6 − 1.5) / 40 s.
         mcu.step(t + 200 * MS + 20 * MS + 113 * MS, &mut out);
-        assert!((mcu.motor().speed() - 1.5).abs() < 1e-9, "{}", mcu.motor().speed());
+        assert!(
+            (mcu.motor().speed() - 1.5).abs() < 1e-9,
+            "{}",
+            mcu.motor().speed()
+        );
         mcu.step(t + 2_000 * MS, &mut out);
         assert!((mcu.motor().speed() - 1.5).abs() < 1e-9);
         let hb = heartbeats(&out);

@@ -285,21 +285,27 @@ impl Up {
                     w.put(&v.to_le_bytes());
                 }
             }),
-            Up::Heartbeat(m) => {
-                encode_with(kind::MCU_HEARTBEAT, seq, body_len::MCU_HEARTBEAT, out, |w| {
+            Up::Heartbeat(m) => encode_with(
+                kind::MCU_HEARTBEAT,
+                seq,
+                body_len::MCU_HEARTBEAT,
+                out,
+                |w| {
                     w.put(&m.mcu_time_us.to_le_bytes())
                         .put(&m.status.to_le_bytes())
                         .put(&m.last_command_seq.to_le_bytes())
                         .put(&[0, 0])
                         .put(&m.rx_crc_errors.to_le_bytes())
                         .put(&m.rx_dropped.to_le_bytes());
+                },
+            ),
+            Up::SyncReply(m) => {
+                encode_with(kind::SYNC_REPLY, seq, body_len::SYNC_REPLY, out, |w| {
+                    w.put(&m.host_time_ns.to_le_bytes())
+                        .put(&m.mcu_rx_time_us.to_le_bytes())
+                        .put(&m.mcu_tx_time_us.to_le_bytes());
                 })
             }
-            Up::SyncReply(m) => encode_with(kind::SYNC_REPLY, seq, body_len::SYNC_REPLY, out, |w| {
-                w.put(&m.host_time_ns.to_le_bytes())
-                    .put(&m.mcu_rx_time_us.to_le_bytes())
-                    .put(&m.mcu_tx_time_us.to_le_bytes());
-            }),
         }
     }
 
@@ -346,7 +352,12 @@ impl Up {
                     mcu_tx_time_us: r.u64(),
                 })
             }
-            k => return Err(MessageError::UnknownType { kind: k, seq: h.seq }),
+            k => {
+                return Err(MessageError::UnknownType {
+                    kind: k,
+                    seq: h.seq,
+                })
+            }
         };
         Ok((h, m))
     }
@@ -375,12 +386,16 @@ impl Down {
                     w.put(&m.host_time_ns.to_le_bytes());
                 })
             }
-            Down::Heartbeat(m) => {
-                encode_with(kind::HOST_HEARTBEAT, seq, body_len::HOST_HEARTBEAT, out, |w| {
+            Down::Heartbeat(m) => encode_with(
+                kind::HOST_HEARTBEAT,
+                seq,
+                body_len::HOST_HEARTBEAT,
+                out,
+                |w| {
                     w.put(&m.host_time_ns.to_le_bytes())
                         .put(&m.rx_crc_errors.to_le_bytes());
-                })
-            }
+                },
+            ),
         }
     }
 
@@ -408,7 +423,12 @@ impl Down {
                     rx_crc_errors: r.u32(),
                 })
             }
-            k => return Err(MessageError::UnknownType { kind: k, seq: h.seq }),
+            k => {
+                return Err(MessageError::UnknownType {
+                    kind: k,
+                    seq: h.seq,
+                })
+            }
         };
         Ok((h, m))
     }
@@ -470,14 +490,28 @@ mod tests {
             let n = m.encode(seq, &mut buf).unwrap();
             assert!(n <= MAX_MESSAGE_LEN);
             let (h, back) = Up::decode(&buf[..n]).unwrap();
-            assert_eq!(h, Header { version: 1, kind: m.kind(), seq });
+            assert_eq!(
+                h,
+                Header {
+                    version: 1,
+                    kind: m.kind(),
+                    seq
+                }
+            );
             assert_eq!(back, m);
         }
         for (i, m) in downs().into_iter().enumerate() {
             let seq = i as u16;
             let n = m.encode(seq, &mut buf).unwrap();
             let (h, back) = Down::decode(&buf[..n]).unwrap();
-            assert_eq!(h, Header { version: 1, kind: m.kind(), seq });
+            assert_eq!(
+                h,
+                Header {
+                    version: 1,
+                    kind: m.kind(),
+                    seq
+                }
+            );
             assert_eq!(back, m);
         }
     }
