@@ -14,6 +14,10 @@
 
 pub mod clock_sync;
 pub mod config;
+pub mod service;
+
+pub use config::RotorServiceConfig;
+pub use service::{run, RotorError};
 pub mod driver;
 pub mod frame;
 pub mod link;
