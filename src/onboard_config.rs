@@ -25,6 +25,10 @@ pub struct OnboardConfig {
     pub sim: crate::services::sim::SimServiceConfig,
     /// The Mid-360 driver (`aeos service livox`), and the simulator's `livox-udp` output.
     pub livox: aeos_livox::LivoxConfig,
+    /// Odometry to the autopilot (`aeos service mavlink`).
+    pub mavlink: aeos_mavlink::MavlinkServiceConfig,
+    /// The rotor's microcontroller over serial (`aeos service rotor`).
+    pub rotor: aeos_rotor::RotorServiceConfig,
 }
 
 /// How `aeos up` keeps its services running.
@@ -153,6 +157,14 @@ impl OnboardConfig {
         Ok(())
     }
 
+    /// The sections of the links to the sensor and the autopilot, each field in its range.
+    pub fn validate_edges(&self) -> anyhow::Result<()> {
+        self.livox.validate()?;
+        self.mavlink.validate().context("[mavlink]")?;
+        self.rotor.validate().context("[rotor]")?;
+        Ok(())
+    }
+
     /// The sections a lockstep flight does not read that differ from their defaults: the
     /// supervisor and its services (no processes) and `[sim]` (the flight's flags choose the
     /// scene).
@@ -170,6 +182,15 @@ impl OnboardConfig {
         }
         if self.sim != default.sim {
             ignored.push("[sim]");
+        }
+        if self.livox != default.livox {
+            ignored.push("[livox]");
+        }
+        if self.mavlink != default.mavlink {
+            ignored.push("[mavlink]");
+        }
+        if self.rotor != default.rotor {
+            ignored.push("[rotor]");
         }
         ignored
     }
@@ -190,6 +211,9 @@ impl OnboardConfig {
             .with_context(|| format!("invalid configuration {}", path.display()))?;
         config
             .validate_services()
+            .with_context(|| format!("invalid configuration {}", path.display()))?;
+        config
+            .validate_edges()
             .with_context(|| format!("invalid configuration {}", path.display()))?;
         if config.services.is_empty() {
             config.services.push(ServiceEntry {
@@ -242,6 +266,34 @@ mod tests {
             changed.set_but_ignored_by_lockstep(),
             ["[supervisor]", "[sim]"]
         );
+    }
+
+    #[test]
+    fn the_deploy_profile_starts_the_drivers_the_stages_the_autopilot_link_and_the_recorder() {
+        let deploy = OnboardConfig::load(Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/config/deploy.toml"
+        )))
+        .unwrap();
+        let names: Vec<&str> = deploy.services.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(
+            names,
+            [
+                "livox",
+                "rotor",
+                "ingest",
+                "lio",
+                "panorama",
+                "uncertainty",
+                "controller",
+                "mavlink",
+                "record"
+            ]
+        );
+        assert!(deploy.services[8]
+            .args
+            .as_ref()
+            .is_some_and(|a| a.contains(&"--out-dir".to_string())));
     }
 
     #[test]

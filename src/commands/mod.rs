@@ -7,6 +7,7 @@ mod bench;
 mod bench_cost_map;
 mod bench_latency;
 mod bench_policies;
+mod doctor;
 mod eval;
 mod export_bag;
 mod export_scans;
@@ -69,6 +70,9 @@ pub enum Command {
     Ape(ape::ApeArgs),
     /// Train the learned cost map: PPO through the differentiable MPC; resumable.
     Train(train::TrainArgs),
+    /// Check what an onboard deployment needs (shared memory, real-time, UDP buffers,
+    /// serial ports, the Mid-360's network) and say how to fix what is missing.
+    Doctor(doctor::DoctorArgs),
 }
 
 pub fn run(command: Command) -> anyhow::Result<ExitCode> {
@@ -90,6 +94,7 @@ pub fn run(command: Command) -> anyhow::Result<ExitCode> {
         Command::Eval(args) => eval::run(args),
         Command::Ape(args) => ape::run(args),
         Command::Train(args) => train::run(args),
+        Command::Doctor(args) => doctor::run(args),
     }
 }
 

@@ -12,8 +12,12 @@ use super::split_topics;
 #[derive(Debug, Args)]
 pub struct RecordArgs {
     /// The MCAP file to write.
+    #[arg(long, required_unless_present = "out_dir", conflicts_with = "out_dir")]
+    pub out: Option<PathBuf>,
+    /// A directory to write a new `flight-YYYYMMDDTHHMMSSZ.mcap` in (created if missing;
+    /// an existing file is never replaced): for a recorder that `aeos up` restarts.
     #[arg(long)]
-    pub out: PathBuf,
+    pub out_dir: Option<PathBuf>,
     /// Topics to record, comma separated or repeated (default: every pipeline topic).
     #[arg(long, num_args = 1..)]
     pub topics: Vec<String>,
@@ -51,9 +55,14 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let (config, _) =
         crate::onboard_config::OnboardConfig::load_or_default(args.config.as_deref())?;
     let sensor = config.sensor_model()?;
+    let out = match (args.out, args.out_dir) {
+        (Some(out), _) => out,
+        (None, Some(dir)) => new_flight_file(&dir)?,
+        (None, None) => anyhow::bail!("give --out FILE or --out-dir DIR"),
+    };
     let bus = Bus::open(BusConfig::from_env(), "record")?;
     let options = RecordOptions {
-        out: args.out,
+        out,
         topics,
         writer: WriterOptions {
             foxglove_views: !args.no_views,
@@ -74,4 +83,29 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         report.sequence_gaps
     );
     Ok(ExitCode::SUCCESS)
+}
+
+/// A name in `dir` that no file has yet, from the UTC time: `flight-20261218T021501Z.mcap`,
+/// else with `-1`, `-2`, ... The file is created here, so that two recorders never pick one.
+fn new_flight_file(dir: &std::path::Path) -> anyhow::Result<PathBuf> {
+    use anyhow::Context;
+    std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
+    let stamp = chrono::Utc::now().format("%Y%m%dT%H%M%SZ");
+    for n in 0..1000 {
+        let name = match n {
+            0 => format!("flight-{stamp}.mcap"),
+            n => format!("flight-{stamp}-{n}.mcap"),
+        };
+        let path = dir.join(name);
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&path)
+        {
+            Ok(_) => return Ok(path),
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(e).with_context(|| format!("cannot create {}", path.display())),
+        }
+    }
+    anyhow::bail!("1000 flight logs for one second in {}", dir.display())
 }

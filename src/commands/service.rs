@@ -39,6 +39,10 @@ pub enum ServiceName {
     Sim,
     /// The Livox Mid-360 on Ethernet: its datagrams -> sensor/lidar and sensor/imu.
     Livox,
+    /// lio/odometry -> the autopilot as MAVLink ODOMETRY (PX4 external vision), with heartbeat.
+    Mavlink,
+    /// The rotor's microcontroller over serial: encoder (and IMU) in, control/motor out.
+    Rotor,
 }
 
 pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
@@ -74,6 +78,8 @@ pub fn run(args: ServiceArgs) -> anyhow::Result<ExitCode> {
             crate::services::sim::run(&bus, config.sim, sensor, &config.livox)?
         }
         ServiceName::Livox => crate::services::livox::run(&bus, config.livox)?,
+        ServiceName::Mavlink => aeos_mavlink::run(&bus, config.mavlink)?,
+        ServiceName::Rotor => aeos_rotor::run(&bus, config.rotor)?,
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -87,6 +93,8 @@ fn service_node_name(name: ServiceName) -> &'static str {
         ServiceName::Controller => "controller",
         ServiceName::Sim => "sim",
         ServiceName::Livox => "livox",
+        ServiceName::Mavlink => "mavlink",
+        ServiceName::Rotor => "rotor",
     }
 }
 

@@ -8,8 +8,8 @@
 
 pub mod bus_ports;
 pub mod error_log;
-pub mod livox;
 pub mod lio_journal;
+pub mod livox;
 pub mod runner;
 pub mod sim;
 

@@ -99,8 +99,8 @@ pub fn run(
     let mut frame = sim.new_frame();
     let sensors = match config.output {
         SimOutput::Bus => Sensors::Bus {
-            packets: bus.publisher::<LidarPacket>()?,
-            imu: bus.publisher::<RawImu>()?,
+            packets: Box::new(bus.publisher::<LidarPacket>()?),
+            imu: Box::new(bus.publisher::<RawImu>()?),
         },
         SimOutput::LivoxUdp => Sensors::Livox(Box::new(
             Mid360Emulator::bind(Ipv4Addr::LOCALHOST, livox, TimestampType::Ptp)
@@ -146,8 +146,8 @@ pub fn run(
 /// Where the LiDAR packets and IMU samples go.
 enum Sensors {
     Bus {
-        packets: Publisher<LidarPacket>,
-        imu: Publisher<RawImu>,
+        packets: Box<Publisher<LidarPacket>>,
+        imu: Box<Publisher<RawImu>>,
     },
     Livox(Box<Mid360Emulator>),
 }

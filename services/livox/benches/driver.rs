@@ -111,6 +111,7 @@ fn decode_alone(grams: &[(u64, bool, Vec<u8>)], zero_per_datagram: bool) {
 }
 
 fn thread_cpu_ns() -> u64 {
+    // SAFETY: rusage is plain integers, for which all zeros is a valid value.
     let mut usage: libc::rusage = unsafe { std::mem::zeroed() };
     // SAFETY: `usage` is a valid rusage to write into.
     unsafe { libc::getrusage(libc::RUSAGE_THREAD, &mut usage) };
