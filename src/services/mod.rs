@@ -12,6 +12,7 @@ pub mod lio_journal;
 pub mod livox;
 pub mod runner;
 pub mod sim;
+pub mod sim_rotor_link;
 
 use std::time::Duration;
 

@@ -40,6 +40,11 @@ pub struct SimServiceConfig {
     /// `aeos service livox` to receive; the simulator waits up to 10 s for its
     /// configuration command first). The encoder and the truth stay on the bus.
     pub output: SimOutput,
+    /// A path to link a pseudo-terminal at, with a simulated rotor MCU behind it
+    /// (docs/rotor-link.md): the motor then turns as the commands that reach the MCU over
+    /// the serial line say, for `aeos service rotor` (with `[rotor] port` this path and
+    /// `publish_samples = false`) to drive. Default: none, `control/motor` straight.
+    pub rotor_link: Option<std::path::PathBuf>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -62,6 +67,7 @@ impl Default for SimServiceConfig {
             motion: None,
             human_like: false,
             output: SimOutput::Bus,
+            rotor_link: None,
         }
     }
 }
@@ -113,6 +119,10 @@ pub fn run(
         truth: bus.publisher::<GroundTruth>()?,
     };
     let commands = bus.subscriber::<MotorCommand>()?;
+    let rotor_link = match &config.rotor_link {
+        Some(path) => Some(crate::services::sim_rotor_link::SimRotorLink::start(path)?),
+        None => None,
+    };
     let mut status = StatusReporter::new(bus, "sim", Duration::from_secs(1))?;
     match &mut out.sensors {
         Sensors::Bus { packets, .. } => wait_for_ingest(bus, packets),
@@ -127,7 +137,17 @@ pub fn run(
         .duration_s
         .map_or(u64::MAX, |s| t0.saturating_add((s.max(0.0) * 1e9) as u64));
     while !bus.termination_requested() && sim.time_ns() < end_ns {
-        commands.drain(|c| command = Some(c.angular_velocity))?;
+        match &rotor_link {
+            None => {
+                commands.drain(|c| command = Some(c.angular_velocity))?;
+            }
+            Some(link) => {
+                commands.drain(|_| {})?;
+                if let Some(speed) = link.latest_speed() {
+                    command = Some(speed);
+                }
+            }
+        }
         if !sim.step(command, &mut frame)? {
             tracing::info!("sim: the flight is over");
             break;

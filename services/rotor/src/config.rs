@@ -13,8 +13,10 @@ pub struct RotorServiceConfig {
     pub port: String,
     /// Baud rate (default 921600; 1200..=12_000_000). USB CDC ignores it, a UART does not.
     pub baud: u32,
-    /// Read timeout of the port, ms (default 2; 1..=100): the longest a command waits.
-    pub read_timeout_ms: u64,
+    /// Read timeout of the port, us (default 250; 50..=100000): the longest a motor
+    /// command waits for the service's loop to come round (Linux waits with ppoll, so
+    /// below a millisecond is real). Each idle turn costs a wake-up.
+    pub read_timeout_us: u64,
     /// The MCU's motor watchdog, ms (default 200; 20..=5000). Documented here so that the
     /// host's settings can be checked against it; the MCU's firmware holds the value.
     pub watchdog_ms: u64,
@@ -38,6 +40,9 @@ pub struct RotorServiceConfig {
     pub reconnect_min_ms: u64,
     /// ... doubling up to this, ms (default 2000; reconnect_min_ms..=60000).
     pub reconnect_max_ms: u64,
+    /// Publish the MCU's encoder and IMU samples (default true). False: commands are
+    /// forwarded only, for a run where another source (the simulator) owns `sensor/encoder`.
+    pub publish_samples: bool,
 }
 
 impl Default for RotorServiceConfig {
@@ -45,7 +50,7 @@ impl Default for RotorServiceConfig {
         Self {
             port: "/dev/ttyACM0".to_string(),
             baud: 921_600,
-            read_timeout_ms: 2,
+            read_timeout_us: 250,
             watchdog_ms: 200,
             safe_speed: 0.0,
             stale_after_ms: 300,
@@ -56,6 +61,7 @@ impl Default for RotorServiceConfig {
             ticks_per_rev: aeos_sim::motion::DEFAULT_TICKS_PER_REV,
             reconnect_min_ms: 100,
             reconnect_max_ms: 2_000,
+            publish_samples: true,
         }
     }
 }
@@ -98,7 +104,13 @@ impl RotorServiceConfig {
             return Err(ConfigError::EmptyPort);
         }
         check("baud", self.baud, 1_200, 12_000_000, "1200..=12000000")?;
-        check("read_timeout_ms", self.read_timeout_ms, 1, 100, "1..=100")?;
+        check(
+            "read_timeout_us",
+            self.read_timeout_us,
+            50,
+            100_000,
+            "50..=100000",
+        )?;
         check("watchdog_ms", self.watchdog_ms, 20, 5_000, "20..=5000")?;
         // `!(x <= 20)` also rejects NaN.
         if !(self.safe_speed.abs() <= 20.0) {
@@ -200,7 +212,7 @@ mod tests {
         type Set = Box<dyn Fn(&mut RotorServiceConfig)>;
         let cases: Vec<(&str, Set)> = vec![
             ("baud", Box::new(|c| c.baud = 0)),
-            ("read_timeout_ms", Box::new(|c| c.read_timeout_ms = 0)),
+            ("read_timeout_us", Box::new(|c| c.read_timeout_us = 0)),
             ("watchdog_ms", Box::new(|c| c.watchdog_ms = 10)),
             ("safe_speed", Box::new(|c| c.safe_speed = f64::NAN)),
             ("safe_speed", Box::new(|c| c.safe_speed = 30.0)),

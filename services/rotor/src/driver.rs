@@ -54,6 +54,27 @@ where
         self.link.set_motor_speed(angular_velocity, now)
     }
 
+    /// Sends what the link has due now (a new command) without waiting to read; false when
+    /// the port is closed or nothing was due.
+    pub fn send_now(&mut self, on_event: &mut impl FnMut(LinkEvent)) -> bool {
+        if !self.port.is_open() {
+            return false;
+        }
+        self.tx.clear();
+        let now = self.clock.now_ns();
+        self.link.poll(now, &mut self.tx, on_event);
+        if self.tx.is_empty() {
+            return false;
+        }
+        match self.port.write_all(&self.tx, now) {
+            Ok(()) => true,
+            Err(e) => {
+                self.lost(e, on_event);
+                false
+            }
+        }
+    }
+
     /// One round: open, send, receive. Never fails: errors of the port become link faults
     /// (and the port is reopened later).
     pub fn step(&mut self, on_event: &mut impl FnMut(LinkEvent)) {

@@ -21,6 +21,8 @@ pub enum RotorError {
     Config(#[from] ConfigError),
     #[error("rotor service: {0}")]
     Bus(#[from] BusError),
+    #[error("rotor service: latency histogram: {0}")]
+    Histogram(#[from] hdrhistogram::CreationError),
 }
 
 /// Runs until the bus asks to terminate. Port trouble never ends it: a missing or lost port
@@ -33,7 +35,7 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
     let mut status = StatusReporter::new(bus, "rotor", Duration::from_secs(1))?;
 
     let (path, baud) = (config.port.clone(), config.baud);
-    let timeout = Duration::from_millis(config.read_timeout_ms);
+    let timeout = Duration::from_micros(config.read_timeout_us);
     let opener = move || -> Result<Box<dyn Port>, SerialError> {
         Ok(Box::new(open_port(&path, baud, timeout)?))
     };
@@ -50,14 +52,21 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
     tracing::info!(port = %config.port, baud = config.baud, "rotor: starting");
 
     let (mut encoder_seq, mut imu_seq, mut publish_errors) = (0u64, 0u64, 0u64);
+    let mut latency = CommandLatency::new()?;
+    let publish_samples = config.publish_samples;
     while !bus.termination_requested() {
         let mut latest = None;
-        commands.drain(|c| latest = Some(c.angular_velocity))?;
-        if let Some(v) = latest {
-            driver.set_motor_speed(v);
+        commands.drain(|c| latest = Some(*c))?;
+        if let Some(command) = latest {
+            driver.set_motor_speed(command.angular_velocity);
+            // Straight onto the line, not after the next read's timeout.
+            if driver.send_now(&mut |_| {}) {
+                latency.record(&command.trace, monotonic_ns());
+            }
         }
         driver.step(&mut |event| {
             let result = match event {
+                LinkEvent::Encoder(_) | LinkEvent::Imu(_) if !publish_samples => Ok(()),
                 LinkEvent::Encoder(s) => {
                     let mut m: RawEncoder = bytemuck::Zeroable::zeroed();
                     m.time_ns = s.host_time_ns;
@@ -101,5 +110,49 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
         });
     }
     tracing::info!(counters = ?driver.link().counters(), "rotor: stopping");
+    tracing::info!("rotor: stopped ({})", latency.summary());
     Ok(())
+}
+
+/// How long commands took to reach the serial line: from the sensor data that started
+/// their chain (the trace's source stamp) and from the controller's publication.
+struct CommandLatency {
+    from_source: Histogram,
+    from_controller: Histogram,
+}
+
+type Histogram = hdrhistogram::Histogram<u64>;
+
+impl CommandLatency {
+    fn new() -> Result<Self, hdrhistogram::CreationError> {
+        Ok(Self {
+            from_source: Histogram::new(3)?,
+            from_controller: Histogram::new(3)?,
+        })
+    }
+
+    fn record(&mut self, trace: &aeos_types::Trace, written_ns: u64) {
+        if let Some(source) = trace.stamp_of(Stage::Source) {
+            let _ = self
+                .from_source
+                .record(written_ns.saturating_sub(source).max(1));
+        }
+        if let Some(controller) = trace.stamp_of(Stage::Controller) {
+            let _ = self
+                .from_controller
+                .record(written_ns.saturating_sub(controller).max(1));
+        }
+    }
+
+    fn summary(&self) -> String {
+        let us = |h: &hdrhistogram::Histogram<u64>, q: f64| h.value_at_quantile(q) as f64 / 1e3;
+        format!(
+            "{} commands written; source to serial p50 {:.1} us, p99 {:.1} us; controller to serial p50 {:.1} us, p99 {:.1} us",
+            self.from_controller.len(),
+            us(&self.from_source, 0.5),
+            us(&self.from_source, 0.99),
+            us(&self.from_controller, 0.5),
+            us(&self.from_controller, 0.99),
+        )
+    }
 }

@@ -65,22 +65,6 @@ pub fn fly(
         "--config".to_string(),
         out.join("onboard.toml").display().to_string(),
     ];
-    // `[sim] output = "livox-udp"`: the sensor data goes through the Mid-360 driver.
-    let through_livox = table
-        .get("sim")
-        .and_then(|sim| sim.get("output"))
-        .and_then(|output| output.as_str())
-        == Some("livox-udp");
-    let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
-        .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
-        .chain(through_livox.then(|| service_entry("livox", None, false)))
-        .chain(std::iter::once(service_entry(
-            "record",
-            Some(&record),
-            false,
-        )))
-        .collect();
-    table.insert("services".into(), toml::Value::Array(services));
     let section = |table: &mut toml::Table, name: &str| -> anyhow::Result<toml::Table> {
         match table.remove(name) {
             None => Ok(toml::Table::new()),
@@ -88,6 +72,40 @@ pub fn fly(
             Some(_) => anyhow::bail!("[{name}] in the configuration is not a table"),
         }
     };
+    // `[sim] output = "livox-udp"`: the sensor data goes through the Mid-360 driver.
+    let through_livox = table
+        .get("sim")
+        .and_then(|sim| sim.get("output"))
+        .and_then(|output| output.as_str())
+        == Some("livox-udp");
+    // `[sim] rotor_link = PATH`: the commands go through `aeos service rotor` and the serial
+    // line to the simulated MCU; the simulator keeps publishing the encoder.
+    let rotor_link = table
+        .get("sim")
+        .and_then(|sim| sim.get("rotor_link"))
+        .and_then(|path| path.as_str())
+        .map(str::to_string);
+    if let Some(link) = &rotor_link {
+        let mut rotor = section(&mut table, "rotor")?;
+        rotor.insert("port".into(), link.as_str().into());
+        rotor.insert("publish_samples".into(), false.into());
+        table.insert("rotor".into(), rotor.into());
+    }
+    let services: Vec<toml::Value> = std::iter::once(service_entry("sim", None, true))
+        .chain(STAGES.iter().map(|name| service_entry(name, None, false)))
+        .chain(through_livox.then(|| service_entry("livox", None, false)))
+        .chain(
+            rotor_link
+                .is_some()
+                .then(|| service_entry("rotor", None, false)),
+        )
+        .chain(std::iter::once(service_entry(
+            "record",
+            Some(&record),
+            false,
+        )))
+        .collect();
+    table.insert("services".into(), toml::Value::Array(services));
     let mut sim = section(&mut table, "sim")?;
     sim.insert("scene".into(), setup.scene.into());
     sim.insert("seed".into(), (setup.seed as i64).into());
