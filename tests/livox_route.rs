@@ -2,7 +2,8 @@
 //! simulated scans and IMU as Mid-360 datagrams on loopback, `aeos service livox`
 //! configures the emulated sensor over the control protocol and publishes what it
 //! receives. The odometry equals the direct route's to the quantisation of the points
-//! (32-bit millimetres; 16-bit centimetres cost more and are reported, not bounded tight).
+//! (32-bit millimetres; 16-bit centimetres cost more and are reported, not bounded tight),
+//! also while another sender fires every kind of bad datagram at the driver.
 
 mod common;
 
@@ -44,6 +45,39 @@ fn livox_config(dir: &tempfile::TempDir, data_type: &str, base_port: u16) -> std
     path
 }
 
+/// A good point-cloud datagram made bad in each way the driver checks before the counter.
+fn bad_datagrams() -> Vec<(&'static str, Vec<u8>)> {
+    use aeos_livox::header::{DataType, TimestampType};
+    let mut packet: Box<aeos_types::LidarPacket> = bytemuck::zeroed_box();
+    packet.len = 96;
+    for (i, p) in packet.points[..96].iter_mut().enumerate() {
+        p.x = 5.0;
+        p.offset_ns = i as u32 * 5000;
+    }
+    let mut packetizer =
+        aeos_livox::Mid360Packetizer::new(DataType::CartesianHigh, TimestampType::Ptp);
+    let mut good = Vec::new();
+    packetizer
+        .points(&packet, |d| {
+            good = d.to_vec();
+            Ok::<_, ()>(())
+        })
+        .expect("packetize");
+    let changed = |at: usize, value: u8| {
+        let mut v = good.clone();
+        v[at] = value;
+        v
+    };
+    vec![
+        ("short", good[..20].to_vec()),
+        ("wrong-version", changed(0, 7)),
+        ("length-mismatch", good[..good.len() - 3].to_vec()),
+        ("unknown-data-type", changed(10, 9)),
+        ("point-count-mismatch", changed(5, 50)),
+        ("crc-mismatch", changed(200, good[200] ^ 0x10)),
+    ]
+}
+
 fn fly(domain: &Domain, out: &Path, config: Option<&Path>) -> String {
     let mut args = vec![
         "fly",
@@ -79,6 +113,21 @@ fn the_livox_route_flies_like_the_direct_one() {
     for (data_type, tolerance_m) in [("cartesian-high", 0.01), ("cartesian-low", 0.10)] {
         let out = dir.path().join(data_type);
         let config = livox_config(&dir, data_type, base_port);
+        // Into the first flight, bad datagrams from another sender, all through it.
+        let injector = (data_type == "cartesian-high").then(|| {
+            std::thread::spawn(move || {
+                let socket = std::net::UdpSocket::bind("127.0.0.1:0").expect("bind");
+                let bad = bad_datagrams();
+                for round in 0..40 {
+                    std::thread::sleep(Duration::from_millis(250));
+                    for (_, datagram) in &bad {
+                        let _ = socket.send_to(datagram, ("127.0.0.1", base_port));
+                    }
+                    let _ = round;
+                }
+                bad.into_iter().map(|(kind, _)| kind).collect::<Vec<_>>()
+            })
+        });
         let log = fly(&domain, &out, Some(&config));
         assert!(
             log.contains("configured"),
@@ -88,7 +137,21 @@ fn the_livox_route_flies_like_the_direct_one() {
             .lines()
             .find(|l| l.contains("livox: stopped"))
             .unwrap_or_else(|| panic!("{data_type}: no livox summary\n{log}"));
-        assert!(stopped.contains("skipped: none"), "{data_type}: {stopped}");
+        match injector {
+            None => assert!(stopped.contains("skipped: none"), "{data_type}: {stopped}"),
+            Some(injector) => {
+                for kind in injector.join().expect("injector") {
+                    assert!(
+                        stopped.contains(&format!("{kind}=")),
+                        "{kind} not counted: {stopped}"
+                    );
+                }
+                assert!(
+                    !stopped.contains("lost="),
+                    "bad datagrams moved the counter: {stopped}"
+                );
+            }
+        }
         assert!(stopped.contains("timestamps PTP"), "{data_type}: {stopped}");
 
         let estimate = poses(&out.join("estimate.tum"));

@@ -116,6 +116,18 @@ pub fn replay_with_progress(
     options: &ReplayOptions,
     on_progress: &mut dyn FnMut(&ReplayProgress),
 ) -> Result<ReplayReport, LogError> {
+    replay_into(bus, log, options, Vec::new(), on_progress)
+}
+
+/// [`replay_with_progress`] with some topics going to `sinks` instead of the bus (a sensor
+/// emulator that sends them as the device would, for instance).
+pub fn replay_into(
+    bus: &Bus,
+    log: &FlightLog,
+    options: &ReplayOptions,
+    sinks: Vec<Box<dyn BytePublisher>>,
+    on_progress: &mut dyn FnMut(&ReplayProgress),
+) -> Result<ReplayReport, LogError> {
     let summary = log.summary();
     let log_total_s = summary
         .topics
@@ -139,8 +151,13 @@ pub fn replay_with_progress(
         });
     }
     let mut publishers = HashMap::<MessageKind, Box<dyn BytePublisher>>::new();
+    for sink in sinks {
+        publishers.insert(sink.kind(), sink);
+    }
     for &kind in &kinds {
-        publishers.insert(kind, open_byte_publisher(bus, kind)?);
+        if !publishers.contains_key(&kind) {
+            publishers.insert(kind, open_byte_publisher(bus, kind)?);
+        }
     }
     wait_for_subscribers(bus, &publishers, options)?;
 

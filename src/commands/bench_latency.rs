@@ -43,6 +43,12 @@ pub struct LatencyArgs {
     /// (copy and both need a build with `--features copy-transport`).
     #[arg(long, value_enum, default_value_t = TransportChoice::ZeroCopy)]
     pub transport: TransportChoice,
+    /// Through the hardware links: the LiDAR and IMU replayed as Mid-360 datagrams on
+    /// loopback into `aeos service livox`, and the commands through `aeos service rotor`
+    /// over a pseudo-terminal to a simulated MCU. Adds `source_to_serial`: from a
+    /// datagram's arrival to its command written on the serial line.
+    #[arg(long)]
+    pub links: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -207,6 +213,14 @@ fn run_one(
     } else {
         replay.extend(["--speed".to_string(), args.speed.to_string()]);
     }
+    let path = dir.join("onboard.toml");
+    if args.links {
+        replay.extend([
+            "--livox-udp".to_string(),
+            "--config".to_string(),
+            path.display().to_string(),
+        ]);
+    }
     replay.extend(
         [
             "--restamp",
@@ -232,9 +246,20 @@ fn run_one(
             .with_context(|| format!("invalid {}", path.display()))?,
         None => toml::Table::new(),
     };
+    let rotor_latency = dir.join("rotor-latency.json");
+    let _rotor_end = if args.links {
+        let link = dir.join("rotor-pty");
+        links_sections(&mut table, &link, &rotor_latency)?;
+        let _ = std::fs::remove_file(&rotor_latency);
+        Some(crate::services::sim_rotor_link::SimRotorLink::start(&link)?)
+    } else {
+        None
+    };
+    let drivers: &[&str] = if args.links { &["livox", "rotor"] } else { &[] };
     // The replay starts last, once the stages and the recorder are up; its end ends the run.
     let services: Vec<toml::Value> = STAGES
         .iter()
+        .chain(drivers)
         .map(|name| service_entry(name, None, false))
         .chain([
             service_entry("record", Some(&record), false),
@@ -246,15 +271,16 @@ fn run_one(
     if let Some(sensor) = crate::commands::log_sensor::sensor_section(&log)? {
         table.insert("sensor".into(), sensor);
     }
-    let path = dir.join("onboard.toml");
     std::fs::write(&path, toml::to_string(&table)?)
         .with_context(|| format!("cannot write {}", path.display()))?;
     let config = OnboardConfig::load(&path)?;
     let mut bus = BusConfig::from_env();
     if std::env::var_os("AEOS_DOMAIN").is_none() {
-        let suffix = match transport {
-            Transport::ZeroCopy => "",
-            Transport::Copy => "c",
+        let suffix = match (transport, args.links) {
+            (Transport::ZeroCopy, false) => "",
+            (Transport::Copy, false) => "c",
+            (Transport::ZeroCopy, true) => "l",
+            (Transport::Copy, true) => "cl",
         };
         bus.domain = format!("latency{}{suffix}", std::process::id());
     }
@@ -276,7 +302,10 @@ fn run_one(
         if let Some(s) = statuses.get("controller") {
             bar.set_position(s.messages_out);
         }
-        let known = STAGES.iter().copied().chain(["record", "replay"]);
+        let known = STAGES
+            .iter()
+            .copied()
+            .chain(["record", "replay", "livox", "rotor"]);
         let reported: Vec<_> = known.filter_map(|name| statuses.get(name)).collect();
         bus_drops = reported.iter().map(|s| s.drops).sum();
         bus_gaps = reported.iter().map(|s| s.sequence_gaps).sum();
@@ -319,6 +348,15 @@ fn run_one(
             odometry += 1;
         }
     }
+    let mut latency_us = latencies.summary();
+    if args.links {
+        match read_rotor_latency(&rotor_latency) {
+            Ok(serial) => {
+                latency_us.insert("source_to_serial".to_string(), serial);
+            }
+            Err(e) => tracing::warn!("no source_to_serial latency: {e:#}"),
+        }
+    }
     Ok(LatencyReport {
         flight: flight_path,
         speed: if args.max {
@@ -335,11 +373,68 @@ fn run_one(
         log_seconds: flight.log_seconds,
         wall_seconds,
         times_real_time: flight.log_seconds / wall_seconds.max(1e-9),
-        latency_us: latencies.summary(),
+        latency_us,
         stress: stress_applied,
         bus_drops,
         bus_gaps,
         cpu_idle,
+    })
+}
+
+/// `[livox]` on loopback with ports of this run's own, and `[rotor]` on the simulated MCU's
+/// pseudo-terminal, forwarding only (the replay carries the encoder).
+fn links_sections(table: &mut toml::Table, link: &Path, report: &Path) -> anyhow::Result<()> {
+    let base = 22_000 + (std::process::id() % 1500) as i64 * 6;
+    let mut livox = toml::Table::new();
+    for (key, value) in [
+        ("lidar_ip", "127.0.0.1"),
+        ("host_ip", "127.0.0.1"),
+        ("bind_ip", "127.0.0.1"),
+    ] {
+        livox.insert(key.into(), value.into());
+    }
+    let ports = [
+        "point_data_port",
+        "imu_data_port",
+        "command_port",
+        "lidar_command_port",
+        "lidar_point_data_port",
+        "lidar_imu_data_port",
+    ];
+    for (k, key) in ports.iter().enumerate() {
+        livox.insert((*key).into(), (base + k as i64).into());
+    }
+    // The replay binds the sensor's side after the driver has started: keep asking.
+    livox.insert("command_attempts".into(), 40.into());
+    table.insert("livox".into(), livox.into());
+    let mut rotor = match table.remove("rotor") {
+        Some(toml::Value::Table(t)) => t,
+        _ => toml::Table::new(),
+    };
+    rotor.insert("port".into(), link.display().to_string().into());
+    rotor.insert("publish_samples".into(), false.into());
+    rotor.insert("latency_report".into(), report.display().to_string().into());
+    table.insert("rotor".into(), rotor.into());
+    Ok(())
+}
+
+fn read_rotor_latency(path: &Path) -> anyhow::Result<LatencyUs> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let value: serde_json::Value = serde_json::from_str(&text)?;
+    let serial = &value["source_to_serial_us"];
+    let field = |name: &str| {
+        serial[name]
+            .as_u64()
+            .with_context(|| format!("{} has no {name}", path.display()))
+    };
+    Ok(LatencyUs {
+        n: field("n")?,
+        p50: field("p50")?,
+        p90: field("p90")?,
+        p99: field("p99")?,
+        p999: field("p999")?,
+        max: field("max")?,
     })
 }
 
@@ -362,13 +457,15 @@ fn write_report(report: &LatencyReport, period_ms: Option<f64>, dir: &Path) -> a
     Ok(())
 }
 
-const ORDER: [&str; 6] = [
+const ORDER: [&str; 7] = [
     "ingest",
     "lio",
     "panorama",
     "uncertainty",
     "controller",
     END_TO_END,
+    // `--links`: a datagram's arrival to its command on the serial line.
+    "source_to_serial",
 ];
 
 fn compare(zero_copy: LatencyReport, copy: LatencyReport) -> ComparisonReport {

@@ -3,7 +3,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use aeos_bus::{Bus, BusConfig};
-use aeos_replay::{replay_with_progress, FlightLog, ReplayOptions, Speed};
+use aeos_replay::{replay_into, FlightLog, ReplayOptions, Speed};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
@@ -34,6 +34,14 @@ pub struct ReplayArgs {
     /// Overwrite each message's source stamp with its publish time (for latency runs).
     #[arg(long)]
     pub restamp: bool,
+    /// Send sensor/lidar and sensor/imu as a Livox Mid-360 does, UDP datagrams from its
+    /// ports on 127.0.0.1 to the host ports of `[livox]`, for `aeos service livox`.
+    #[arg(long)]
+    pub livox_udp: bool,
+    /// Onboard configuration whose `[livox]` ports `--livox-udp` uses (default:
+    /// config/onboard.toml if present).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
 }
 
 pub fn run(mut args: ReplayArgs) -> anyhow::Result<ExitCode> {
@@ -69,7 +77,14 @@ pub fn run(mut args: ReplayArgs) -> anyhow::Result<ExitCode> {
             .progress_chars("=> "),
     );
     let looped = args.looped;
-    let report = replay_with_progress(&bus, &log, &options, &mut |p| {
+    let sinks = if args.livox_udp {
+        let (config, _) =
+            crate::onboard_config::OnboardConfig::load_or_default(args.config.as_deref())?;
+        crate::services::livox_sink::livox_sinks(&config.livox)?
+    } else {
+        Vec::new()
+    };
+    let report = replay_into(&bus, &log, &options, sinks, &mut |p| {
         let fraction = if p.log_total_s > 0.0 {
             p.log_done_s / p.log_total_s
         } else {

@@ -10,6 +10,7 @@ pub mod bus_ports;
 pub mod error_log;
 pub mod lio_journal;
 pub mod livox;
+pub mod livox_sink;
 pub mod runner;
 pub mod sim;
 pub mod sim_rotor_link;

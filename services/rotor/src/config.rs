@@ -43,6 +43,9 @@ pub struct RotorServiceConfig {
     /// Publish the MCU's encoder and IMU samples (default true). False: commands are
     /// forwarded only, for a run where another source (the simulator) owns `sensor/encoder`.
     pub publish_samples: bool,
+    /// A JSON file the service writes, when it stops, how long the commands took to reach
+    /// the serial line (default: none).
+    pub latency_report: Option<std::path::PathBuf>,
 }
 
 impl Default for RotorServiceConfig {
@@ -62,6 +65,7 @@ impl Default for RotorServiceConfig {
             reconnect_min_ms: 100,
             reconnect_max_ms: 2_000,
             publish_samples: true,
+            latency_report: None,
         }
     }
 }

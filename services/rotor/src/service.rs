@@ -111,6 +111,11 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
     }
     tracing::info!(counters = ?driver.link().counters(), "rotor: stopping");
     tracing::info!("rotor: stopped ({})", latency.summary());
+    if let Some(path) = &config.latency_report {
+        if let Err(e) = std::fs::write(path, latency.json()) {
+            tracing::warn!("rotor: cannot write {}: {e}", path.display());
+        }
+    }
     Ok(())
 }
 
@@ -142,6 +147,27 @@ impl CommandLatency {
                 .from_controller
                 .record(written_ns.saturating_sub(controller).max(1));
         }
+    }
+
+    /// `{"commands": n, "source_to_serial_us": {...}, "controller_to_serial_us": {...}}`,
+    /// each with n, p50, p90, p99, p999 and max in microseconds.
+    fn json(&self) -> String {
+        let quantiles = |h: &Histogram| {
+            serde_json::json!({
+                "n": h.len(),
+                "p50": h.value_at_quantile(0.5) / 1000,
+                "p90": h.value_at_quantile(0.9) / 1000,
+                "p99": h.value_at_quantile(0.99) / 1000,
+                "p999": h.value_at_quantile(0.999) / 1000,
+                "max": h.max() / 1000,
+            })
+        };
+        serde_json::json!({
+            "commands": self.from_controller.len(),
+            "source_to_serial_us": quantiles(&self.from_source),
+            "controller_to_serial_us": quantiles(&self.from_controller),
+        })
+        .to_string()
     }
 
     fn summary(&self) -> String {
