@@ -21,6 +21,8 @@ pub struct ReplayOptions {
     pub speed: Speed,
     /// Start again at the end, shifting log times so that time keeps increasing.
     pub looped: bool,
+    /// Stop after this much log time (a looped soak run); `None`: at the end.
+    pub stop_after: Option<Duration>,
     /// Topics to play (all raw topics of the file when `None`).
     pub topics: Option<Vec<MessageKind>>,
     /// Wait until every played topic has this many subscribers before the first message.
@@ -44,6 +46,7 @@ impl Default for ReplayOptions {
         Self {
             speed: Speed::Factor(1.0),
             looped: false,
+            stop_after: None,
             topics: None,
             wait_subscribers: 1,
             wait_timeout: Duration::from_secs(10),
@@ -155,8 +158,8 @@ pub fn replay_into(
         publishers.insert(sink.kind(), sink);
     }
     for &kind in &kinds {
-        if !publishers.contains_key(&kind) {
-            publishers.insert(kind, open_byte_publisher(bus, kind)?);
+        if let std::collections::hash_map::Entry::Vacant(slot) = publishers.entry(kind) {
+            slot.insert(open_byte_publisher(bus, kind)?);
         }
     }
     wait_for_subscribers(bus, &publishers, options)?;
@@ -235,6 +238,11 @@ pub fn replay_into(
             }
             if bus.termination_requested() {
                 report.interrupted = true;
+                break;
+            }
+            if options.stop_after.is_some_and(|limit| {
+                record.log_time_ns.saturating_sub(log_start) > limit.as_nanos() as u64
+            }) {
                 break;
             }
             if options.restamp && record.data.len() >= STAMP_OFFSET + 8 {

@@ -49,6 +49,11 @@ pub struct LatencyArgs {
     /// datagram's arrival to its command written on the serial line.
     #[arg(long)]
     pub links: bool,
+    /// A soak: the flight replayed in a loop for this many seconds of log time. The report
+    /// adds the first and the last 10 minutes side by side (a sixth of the soak each, when
+    /// it is shorter than an hour).
+    #[arg(long, conflicts_with = "max")]
+    pub soak_seconds: Option<f64>,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
@@ -87,6 +92,9 @@ struct LatencyReport {
     /// Per stage and end to end, corrected for coordinated omission against the scan
     /// period at this speed.
     latency_us: std::collections::BTreeMap<String, LatencyUs>,
+    /// A soak's first and last windows, each like `latency_us`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    windows: Option<SoakWindows>,
     /// Cores, hogs and scheduling of a stress run.
     stress: Option<StressApplied>,
     /// Deliveries the services' publishers gave up and sequence gaps their subscribers saw,
@@ -156,6 +164,15 @@ pub fn run_with_stress(
         .topics
         .get("sim/ground_truth")
         .map_or((log_seconds * 10.0).round() as u64, |t| t.messages);
+    let (scans, log_seconds) = match args.soak_seconds {
+        None => (scans, log_seconds),
+        Some(soak) if soak > 0.0 && soak.is_finite() => {
+            // Each pass adds 0.1 s between the end and the next start.
+            let passes = soak / (log_seconds + 0.1);
+            ((scans as f64 * passes).floor() as u64, soak)
+        }
+        Some(soak) => anyhow::bail!("--soak-seconds must be a positive number, got {soak}"),
+    };
     let flight = Flight {
         path: args.file.display().to_string(),
         scans,
@@ -212,6 +229,13 @@ fn run_one(
         replay.push("--max".into());
     } else {
         replay.extend(["--speed".to_string(), args.speed.to_string()]);
+    }
+    if let Some(soak) = args.soak_seconds {
+        replay.extend([
+            "--loop".to_string(),
+            "--for-seconds".to_string(),
+            soak.to_string(),
+        ]);
     }
     let path = dir.join("onboard.toml");
     if args.links {
@@ -338,16 +362,26 @@ fn run_one(
     let (mut odometry, mut commands) = (0u64, 0u64);
     let log = FlightLog::open(&recorded)?;
     let mut buf = MessageBuf::new(MessageKind::MotorCommand);
+    // For a soak: each command's scan time, to take the first and last windows apart.
+    let mut timed: Vec<(u64, MotorCommand)> = Vec::new();
     for record in log.raw_records(Some(&[MessageKind::MotorCommand, MessageKind::Odometry])) {
         let record = record?;
         buf.fill(record.kind, &record.data);
         if let Some(c) = buf.view::<MotorCommand>() {
             latencies.add(c);
             commands += 1;
+            if args.soak_seconds.is_some() {
+                if let Some(source) = c.trace.stamp_of(aeos_types::Stage::Source) {
+                    timed.push((source, *c));
+                }
+            }
         } else if buf.view::<Odometry>().is_some() {
             odometry += 1;
         }
     }
+    let windows = args
+        .soak_seconds
+        .map(|soak| soak_windows(&timed, soak, period_us));
     let mut latency_us = latencies.summary();
     if args.links {
         match read_rotor_latency(&rotor_latency) {
@@ -374,11 +408,42 @@ fn run_one(
         wall_seconds,
         times_real_time: flight.log_seconds / wall_seconds.max(1e-9),
         latency_us,
+        windows,
         stress: stress_applied,
         bus_drops,
         bus_gaps,
         cpu_idle,
     })
+}
+
+#[derive(Debug, Serialize)]
+struct SoakWindows {
+    window_s: f64,
+    first: std::collections::BTreeMap<String, LatencyUs>,
+    last: std::collections::BTreeMap<String, LatencyUs>,
+}
+
+/// The latencies of the commands of the soak's first and last `window` (10 minutes, or a
+/// sixth of a shorter soak), by the time of their scan.
+fn soak_windows(timed: &[(u64, MotorCommand)], soak_s: f64, period_us: Option<u64>) -> SoakWindows {
+    let window_s = 600f64.min(soak_s / 6.0);
+    let window_ns = (window_s * 1e9) as u64;
+    let (start, end) = match (timed.first(), timed.last()) {
+        (Some(a), Some(b)) => (a.0, b.0),
+        _ => (0, 0),
+    };
+    let part = |from: u64, to: u64| {
+        let mut l = StageLatencies::new(period_us, Some(period_us.unwrap_or(100_000)));
+        for (_, c) in timed.iter().filter(|(t, _)| *t >= from && *t <= to) {
+            l.add(c);
+        }
+        l.summary()
+    };
+    SoakWindows {
+        window_s,
+        first: part(start, start + window_ns),
+        last: part(end.saturating_sub(window_ns), end),
+    }
 }
 
 /// `[livox]` on loopback with ports of this run's own, and `[rotor]` on the simulated MCU's
@@ -557,6 +622,20 @@ fn to_markdown(r: &LatencyReport) -> String {
                 "| {name} | {} | {} | {} | {} | {} | {} |\n",
                 l.n, l.p50, l.p90, l.p99, l.p999, l.max
             ));
+        }
+    }
+    if let Some(w) = &r.windows {
+        s.push_str(&format!(
+            "\nSoak: the first and the last {:.0} s side by side\n\n| stage | first p50 us | first p99 us | last p50 us | last p99 us | first n | last n |\n|---|---:|---:|---:|---:|---:|---:|\n",
+            w.window_s
+        ));
+        for name in ORDER {
+            if let (Some(a), Some(b)) = (w.first.get(name), w.last.get(name)) {
+                s.push_str(&format!(
+                    "| {name} | {} | {} | {} | {} | {} | {} |\n",
+                    a.p50, a.p99, b.p50, b.p99, a.n, b.n
+                ));
+            }
         }
     }
     s

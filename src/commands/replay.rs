@@ -22,6 +22,9 @@ pub struct ReplayArgs {
     /// Start over at the end, time continuing.
     #[arg(long = "loop")]
     pub looped: bool,
+    /// Stop after this many seconds of log time (with --loop: a soak of that length).
+    #[arg(long)]
+    pub for_seconds: Option<f64>,
     /// Topics to play, comma separated or repeated (default: every raw topic in the file).
     #[arg(long, num_args = 1..)]
     pub topics: Vec<String>,
@@ -64,6 +67,11 @@ pub fn run(mut args: ReplayArgs) -> anyhow::Result<ExitCode> {
     let options = ReplayOptions {
         speed,
         looped: args.looped,
+        stop_after: match args.for_seconds {
+            None => None,
+            Some(s) if s > 0.0 && s.is_finite() => Some(Duration::from_secs_f64(s)),
+            Some(s) => anyhow::bail!("--for-seconds must be a positive number, got {s}"),
+        },
         topics,
         wait_subscribers: args.wait_subscribers,
         wait_timeout: Duration::from_secs_f64(args.wait_timeout_s.max(0.0)),

@@ -5,6 +5,7 @@
 //! instead of `control/motor` straight from the bus.
 
 use std::io::{Read, Write};
+use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc::{channel, Receiver};
@@ -42,6 +43,11 @@ impl SimRotorLink {
         std::os::unix::fs::symlink(&device, link)
             .with_context(|| format!("sim: linking {} to {device}", link.display()))?;
         mcu_end.set_timeout(Duration::from_millis(1))?;
+        // Processes started later (the pipeline's) must not keep the terminal alive.
+        for fd in [mcu_end.as_raw_fd(), host_end.as_raw_fd()] {
+            // SAFETY: fcntl on descriptors these two ports own and keep open.
+            unsafe { libc::fcntl(fd, libc::F_SETFD, libc::FD_CLOEXEC) };
+        }
         let stop = Arc::new(AtomicBool::new(false));
         let (send, speeds) = channel();
         let flag = Arc::clone(&stop);

@@ -42,4 +42,4 @@ pub use node::Bus;
 pub use publisher::{Loan, Publisher, PublisherStats};
 pub use status::{ServiceCounters, StatusReporter};
 pub use subscriber::{Subscriber, SubscriberStats};
-pub use waiter::{Attachment, Waiter, Wake};
+pub use waiter::{Attachment, ExternalFd, Waiter, Wake};

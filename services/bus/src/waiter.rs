@@ -125,6 +125,29 @@ impl Waiter {
         Ok(Attachment { _inner: inner })
     }
 
+    /// Wakes the waiter also when `fd` (a serial port, a socket) is readable, for a service
+    /// that waits on a device and on topics at once.
+    pub fn attach_fd<'a>(&'a self, fd: &'a ExternalFd) -> Result<Attachment<'a>, BusError> {
+        let inner = match &self.inner {
+            Inner::ZeroCopy(waitset) => {
+                let guard = waitset
+                    .attach_notification(fd)
+                    .map_err(|e| BusError::Wait {
+                        reason: format!("cannot attach descriptor {}: {e:?}", fd.raw),
+                    })?;
+                AttachmentInner::ZeroCopy { _guard: guard }
+            }
+            #[cfg(feature = "copy-transport")]
+            Inner::Copy(waiter) => AttachmentInner::Copy {
+                _guard: CopyAttachment {
+                    waiter,
+                    id: waiter.attach(Source::Fd(fd.raw)),
+                },
+            },
+        };
+        Ok(Attachment { _inner: inner })
+    }
+
     /// Blocks until events, `timeout`, or a stop signal; once a stop has been requested,
     /// every wait returns [`Wake::Stop`] at once.
     pub fn wait(&self, timeout: Duration) -> Result<Wake, BusError> {
@@ -138,6 +161,30 @@ impl Waiter {
         }
     }
 }
+
+/// A descriptor owned by someone else (a serial port), to wait on with [`Waiter::attach_fd`].
+#[derive(Debug)]
+pub struct ExternalFd {
+    raw: i32,
+    descriptor: iceoryx2_bb_posix::file_descriptor::FileDescriptor,
+}
+
+impl ExternalFd {
+    /// `None` when `raw` is not an open descriptor. It is never closed here: its owner must
+    /// keep it open while it is attached.
+    pub fn borrowed(raw: i32) -> Option<Self> {
+        iceoryx2_bb_posix::file_descriptor::FileDescriptor::non_owning_new(raw)
+            .map(|descriptor| Self { raw, descriptor })
+    }
+}
+
+impl iceoryx2_bb_posix::file_descriptor::FileDescriptorBased for ExternalFd {
+    fn file_descriptor(&self) -> &iceoryx2_bb_posix::file_descriptor::FileDescriptor {
+        &self.descriptor
+    }
+}
+
+impl iceoryx2_bb_posix::file_descriptor_set::SynchronousMultiplexing for ExternalFd {}
 
 fn wait_on(waitset: &WaitSet<ipc::Service>, timeout: Duration) -> Result<Wake, BusError> {
     let mut woke = false;

@@ -13,9 +13,8 @@ pub struct RotorServiceConfig {
     pub port: String,
     /// Baud rate (default 921600; 1200..=12_000_000). USB CDC ignores it, a UART does not.
     pub baud: u32,
-    /// Read timeout of the port, us (default 250; 50..=100000): the longest a motor
-    /// command waits for the service's loop to come round (Linux waits with ppoll, so
-    /// below a millisecond is real). Each idle turn costs a wake-up.
+    /// Read timeout of the port, us (default 1000; 50..=100000). The service sleeps until
+    /// the MCU sends or a command comes, so this only bounds a read after a wake-up.
     pub read_timeout_us: u64,
     /// The MCU's motor watchdog, ms (default 200; 20..=5000). Documented here so that the
     /// host's settings can be checked against it; the MCU's firmware holds the value.
@@ -53,7 +52,7 @@ impl Default for RotorServiceConfig {
         Self {
             port: "/dev/ttyACM0".to_string(),
             baud: 921_600,
-            read_timeout_us: 250,
+            read_timeout_us: 1000,
             watchdog_ms: 200,
             safe_speed: 0.0,
             stale_after_ms: 300,

@@ -49,6 +49,27 @@ pub fn open_port(
         })
 }
 
+/// [`open_port`] as the platform's own type, whose descriptor a caller can wait on.
+#[cfg(unix)]
+pub fn open_native_port(
+    path: &str,
+    baud: u32,
+    read_timeout: Duration,
+) -> Result<serialport::TTYPort, SerialError> {
+    serialport::new(path, baud)
+        .timeout(read_timeout)
+        .data_bits(serialport::DataBits::Eight)
+        .parity(serialport::Parity::None)
+        .stop_bits(serialport::StopBits::One)
+        .flow_control(serialport::FlowControl::None)
+        .dtr_on_open(true)
+        .open_native()
+        .map_err(|source| SerialError::Open {
+            path: path.to_string(),
+            source,
+        })
+}
+
 /// Exponential backoff between reopening attempts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Backoff {

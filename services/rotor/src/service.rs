@@ -2,9 +2,12 @@
 //! `sensor/imu` when the MCU has an IMU) in host monotonic time, and forwards
 //! `control/motor` commands to the MCU.
 
+use std::os::fd::AsRawFd;
+use std::sync::atomic::{AtomicI32, Ordering};
+use std::sync::Arc;
 use std::time::Duration;
 
-use aeos_bus::{Bus, BusError, ServiceCounters, StatusReporter};
+use aeos_bus::{Bus, BusError, ExternalFd, ServiceCounters, StatusReporter};
 use aeos_types::{
     monotonic_ns, AccelUnit, GyroUnit, MonotonicClock, MotorCommand, RawEncoder, RawImu, Stage,
 };
@@ -12,7 +15,11 @@ use aeos_types::{
 use crate::config::{ConfigError, RotorServiceConfig};
 use crate::driver::RotorDriver;
 use crate::link::{Link, LinkEvent};
-use crate::serial::{open_port, Backoff, Port, PortSupervisor, SerialError};
+use crate::serial::{open_native_port, Backoff, Port, PortSupervisor, SerialError};
+
+/// The longest the service sleeps when neither the MCU nor the controller wakes it: the
+/// link's own timers (sync requests, heartbeats, resends, staleness) run at this grain.
+const IDLE_WAKE: Duration = Duration::from_millis(5);
 
 /// Why the rotor service stopped.
 #[derive(Debug, thiserror::Error)]
@@ -36,8 +43,13 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
 
     let (path, baud) = (config.port.clone(), config.baud);
     let timeout = Duration::from_micros(config.read_timeout_us);
+    // The open port's descriptor, for the waiter to wake on its data.
+    let port_fd = Arc::new(AtomicI32::new(-1));
+    let fd_slot = Arc::clone(&port_fd);
     let opener = move || -> Result<Box<dyn Port>, SerialError> {
-        Ok(Box::new(open_port(&path, baud, timeout)?))
+        let port = open_native_port(&path, baud, timeout)?;
+        fd_slot.store(port.as_raw_fd(), Ordering::Relaxed);
+        Ok(Box::new(port))
     };
     let supervisor = PortSupervisor::new(
         config.port.clone(),
@@ -54,7 +66,16 @@ pub fn run(bus: &Bus, config: RotorServiceConfig) -> Result<(), RotorError> {
     let (mut encoder_seq, mut imu_seq, mut publish_errors) = (0u64, 0u64, 0u64);
     let mut latency = CommandLatency::new()?;
     let publish_samples = config.publish_samples;
+    let waiter = bus.waiter()?;
+    let _commands_wake = waiter.attach(&commands)?;
     while !bus.termination_requested() {
+        // Asleep until the MCU sends, a command comes, or the link has something due.
+        if driver.port().is_open() {
+            if let Some(fd) = ExternalFd::borrowed(port_fd.load(Ordering::Relaxed)) {
+                let _port_wake = waiter.attach_fd(&fd)?;
+                waiter.wait(IDLE_WAKE)?;
+            }
+        }
         let mut latest = None;
         commands.drain(|c| latest = Some(*c))?;
         if let Some(command) = latest {
