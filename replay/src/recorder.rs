@@ -18,7 +18,15 @@ pub struct RecordOptions {
     pub flush_every: Duration,
     /// Name in `aeos/status`.
     pub service_name: String,
+    /// Start a new file this often (`flight.mcap`, then `flight-2.mcap`, ...): an MCAP
+    /// writer keeps one index entry per chunk for the file's summary, so one endless file
+    /// grows the recorder's memory with the flight. `None`: one file.
+    pub split_every: Option<Duration>,
 }
+
+/// Buffers kept for reuse between the bus side and the writer; more in flight at once are
+/// freed when they come back, so a backlog does not leave the recorder holding it.
+const POOL_BUFFERS: usize = 32;
 
 /// What a recording holds.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -58,11 +66,16 @@ pub fn record(bus: &Bus, options: &RecordOptions) -> Result<RecordReport, LogErr
     );
 
     let (to_writer, from_recorder) = mpsc::sync_channel::<(MessageBuf, u64)>(256);
-    let (to_pool, pool) = mpsc::channel::<MessageBuf>();
-    let flush_every = options.flush_every;
+    let (to_pool, pool) = mpsc::sync_channel::<MessageBuf>(POOL_BUFFERS);
+    let files = Files {
+        first: options.out.clone(),
+        writer_options: options.writer.clone(),
+        flush_every: options.flush_every,
+        split_every: options.split_every,
+    };
     let writer_thread = std::thread::Builder::new()
         .name("mcap-writer".to_string())
-        .spawn(move || write_loop(writer, from_recorder, to_pool, flush_every))
+        .spawn(move || write_loop(writer, from_recorder, to_pool, files))
         .map_err(|error| LogError::Io {
             path: options.out.clone(),
             error,
@@ -126,26 +139,61 @@ pub fn record(bus: &Bus, options: &RecordOptions) -> Result<RecordReport, LogErr
     Ok(report)
 }
 
+struct Files {
+    first: PathBuf,
+    writer_options: WriterOptions,
+    flush_every: Duration,
+    split_every: Option<Duration>,
+}
+
+impl Files {
+    /// `flight.mcap` for part 1, `flight-N.mcap` for part N.
+    fn part(&self, n: u32) -> PathBuf {
+        let stem = self
+            .first
+            .file_stem()
+            .map_or("flight".into(), |s| s.to_string_lossy().into_owned());
+        let extension = self
+            .first
+            .extension()
+            .map_or("mcap".into(), |e| e.to_string_lossy().into_owned());
+        self.first.with_file_name(format!("{stem}-{n}.{extension}"))
+    }
+}
+
 fn write_loop(
     mut writer: FlightWriter,
     messages: mpsc::Receiver<(MessageBuf, u64)>,
-    pool: mpsc::Sender<MessageBuf>,
-    flush_every: Duration,
+    pool: mpsc::SyncSender<MessageBuf>,
+    files: Files,
 ) -> Result<u64, LogError> {
     let mut last_flush = Instant::now();
+    let mut file_started = Instant::now();
+    let (mut part, mut written_before) = (1u32, 0u64);
     loop {
-        match messages.recv_timeout(flush_every) {
+        match messages.recv_timeout(files.flush_every) {
             Ok((buf, received_ns)) => {
                 writer.write(&buf, received_ns)?;
-                let _ = pool.send(buf);
+                // A full pool frees the buffer.
+                let _ = pool.try_send(buf);
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
             Err(mpsc::RecvTimeoutError::Disconnected) => break,
         }
-        if last_flush.elapsed() >= flush_every {
+        if last_flush.elapsed() >= files.flush_every {
             writer.flush()?;
             last_flush = Instant::now();
         }
+        if files
+            .split_every
+            .is_some_and(|every| file_started.elapsed() >= every)
+        {
+            part += 1;
+            let next = FlightWriter::create(&files.part(part), files.writer_options.clone())?;
+            written_before += std::mem::replace(&mut writer, next).finish()?;
+            tracing::info!("recording on in {}", files.part(part).display());
+            file_started = Instant::now();
+        }
     }
-    writer.finish()
+    Ok(written_before + writer.finish()?)
 }

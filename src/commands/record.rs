@@ -31,6 +31,10 @@ pub struct RecordArgs {
     /// Seconds between chunk flushes: the most a killed recorder can lose.
     #[arg(long, default_value_t = 1.0)]
     pub flush_every_s: f64,
+    /// Start a new file every this many seconds (`F.mcap`, then `F-2.mcap`, ...): an
+    /// MCAP file's index grows with its length, so a long recording's memory grows too.
+    #[arg(long)]
+    pub split_every_s: Option<f64>,
 }
 
 pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
@@ -71,6 +75,11 @@ pub fn run(args: RecordArgs) -> anyhow::Result<ExitCode> {
         },
         flush_every: Duration::from_secs_f64(args.flush_every_s),
         service_name: "record".to_string(),
+        split_every: match args.split_every_s {
+            None => None,
+            Some(s) if s >= 1.0 && s.is_finite() => Some(Duration::from_secs_f64(s)),
+            Some(s) => anyhow::bail!("--split-every-s must be at least 1 second, got {s}"),
+        },
     };
     let report = record(&bus, &options)?;
     for (topic, count) in &report.per_topic {
