@@ -180,6 +180,9 @@ pub fn replay_into(
                         first_ns.get_or_insert(r.log_time_ns);
                         last_ns = Some(r.log_time_ns);
                         r.log_time_ns += offset_ns;
+                        if offset_ns > 0 {
+                            shift_message_times(r.kind, &mut r.data, offset_ns);
+                        }
                         r
                     });
                     fatal |= matches!(
@@ -282,6 +285,28 @@ pub fn replay_into(
     Ok(report)
 }
 
+/// A later pass of a looped replay: the message's own times move on with the log's, so that
+/// subscribers see time keep going forward (the trace's origin, and the times after the
+/// trace: `time_ns`, or a scan's start and end).
+fn shift_message_times(kind: MessageKind, data: &mut [u8], offset_ns: u64) {
+    const AFTER_TRACE: usize = core::mem::size_of::<Trace>();
+    let fields: &[usize] = match kind {
+        MessageKind::ServiceStatus => &[],
+        MessageKind::LidarScan => &[0, AFTER_TRACE, AFTER_TRACE + 8],
+        _ => &[0, AFTER_TRACE],
+    };
+    for &at in fields {
+        if let Some(bytes) = data.get_mut(at..at + 8) {
+            let mut value = [0u8; 8];
+            value.copy_from_slice(bytes);
+            let time = u64::from_le_bytes(value);
+            if time != 0 {
+                bytes.copy_from_slice(&time.saturating_add(offset_ns).to_le_bytes());
+            }
+        }
+    }
+}
+
 fn wait_for_subscribers(
     bus: &Bus,
     publishers: &HashMap<MessageKind, Box<dyn BytePublisher>>,
@@ -323,5 +348,34 @@ fn wait_for_subscribers(
             }));
         }
         std::thread::sleep(Duration::from_millis(20));
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use aeos_types::{LidarScan, RawImu};
+
+    #[test]
+    fn a_later_pass_moves_every_time_of_a_message_but_leaves_unset_ones() {
+        let mut imu: RawImu = bytemuck::Zeroable::zeroed();
+        imu.trace.origin_time_ns = 5;
+        imu.time_ns = 7;
+        imu.accel = [1.0, 2.0, 3.0];
+        let mut bytes = bytemuck::bytes_of(&imu).to_vec();
+        shift_message_times(MessageKind::RawImu, &mut bytes, 1000);
+        let moved: RawImu = bytemuck::pod_read_unaligned(&bytes);
+        assert_eq!((moved.trace.origin_time_ns, moved.time_ns), (1005, 1007));
+        assert_eq!(moved.accel, imu.accel);
+        assert_eq!(moved.trace.stamps_ns, imu.trace.stamps_ns);
+
+        let mut scan: Box<LidarScan> = bytemuck::zeroed_box();
+        scan.start_time_ns = 10;
+        scan.end_time_ns = 20;
+        let mut bytes = bytemuck::bytes_of(&*scan)[..200].to_vec();
+        shift_message_times(MessageKind::LidarScan, &mut bytes, 1000);
+        let head = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap());
+        let after = core::mem::size_of::<Trace>();
+        assert_eq!((head(0), head(after), head(after + 8)), (0, 1010, 1020));
     }
 }
