@@ -6,7 +6,6 @@
 
 mod common;
 
-use std::io::{Read, Write};
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -40,24 +39,14 @@ impl Mcu {
         let thread = std::thread::spawn(move || {
             let _host_end = host_end;
             let mut mcu = McuSim::new(McuSimConfig::default(), monotonic_ns());
-            let (mut buf, mut out) = ([0u8; 512], Vec::new());
-            while !flag.load(Ordering::Relaxed) {
+            aeos_rotor::mcu_port::serve(&mut mcu_end, &mut mcu, &flag, |mcu| {
                 mcu.faults_mut().tx_corrupt_probability = if corrupt.load(Ordering::Relaxed) {
                     0.002
                 } else {
                     0.0
                 };
-                let n = mcu_end.read(&mut buf).unwrap_or(0);
-                let now = monotonic_ns();
-                out.clear();
-                if n > 0 {
-                    mcu.receive(&buf[..n], now, &mut out);
-                }
-                mcu.step(now, &mut out);
-                if !out.is_empty() && mcu_end.write_all(&out).is_err() {
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-            }
+                true
+            });
             mcu
         });
         Mcu { stop, thread }

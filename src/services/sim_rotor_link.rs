@@ -4,7 +4,6 @@
 //! receives (and its watchdog's safe speed) are what the simulator's motor is commanded,
 //! instead of `control/motor` straight from the bus.
 
-use std::io::{Read, Write};
 use std::os::fd::AsRawFd;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -57,35 +56,16 @@ impl SimRotorLink {
                 // The pair's own host end keeps the terminal alive until the service opens it.
                 let _host_end = host_end;
                 let mut mcu = McuSim::new(McuSimConfig::default(), monotonic_ns());
-                let (mut buf, mut out) = ([0u8; 512], Vec::with_capacity(512));
                 let mut target = None;
-                while !flag.load(Ordering::Relaxed) {
-                    let n = match mcu_end.read(&mut buf) {
-                        Ok(n) => n,
-                        Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
-                        Err(_) => {
-                            std::thread::sleep(Duration::from_millis(1));
-                            0
-                        }
-                    };
-                    let now = monotonic_ns();
-                    out.clear();
-                    if n > 0 {
-                        mcu.receive(&buf[..n], now, &mut out);
-                    }
-                    mcu.step(now, &mut out);
-                    if !out.is_empty() && mcu_end.write_all(&out).is_err() {
-                        std::thread::sleep(Duration::from_millis(1));
-                    }
+                aeos_rotor::mcu_port::serve(&mut mcu_end, &mut mcu, &flag, |mcu| {
                     // Until the first command the simulator keeps its initial speed.
                     let speed = mcu.motor().target();
                     if mcu.counters().commands > 0 && target != Some(speed) {
                         target = Some(speed);
-                        if send.send(speed).is_err() {
-                            return;
-                        }
+                        return send.send(speed).is_ok();
                     }
-                }
+                    true
+                });
             })
             .context("sim: starting the MCU thread")?;
         tracing::info!("sim: rotor MCU on {device}, linked at {}", link.display());

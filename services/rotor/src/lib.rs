@@ -21,6 +21,7 @@ pub use service::{run, RotorError};
 pub mod driver;
 pub mod frame;
 pub mod link;
+pub mod mcu_port;
 pub mod mcu_sim;
 pub mod messages;
 pub mod serial;

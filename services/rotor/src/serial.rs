@@ -35,6 +35,16 @@ pub fn open_port(
     baud: u32,
     read_timeout: Duration,
 ) -> Result<Box<dyn serialport::SerialPort>, SerialError> {
+    port_settings(path, baud, read_timeout)
+        .open()
+        .map_err(|source| SerialError::Open {
+            path: path.to_string(),
+            source,
+        })
+}
+
+/// 8N1, no flow control, DTR up (a USB CDC device may wait for it).
+fn port_settings(path: &str, baud: u32, read_timeout: Duration) -> serialport::SerialPortBuilder {
     serialport::new(path, baud)
         .timeout(read_timeout)
         .data_bits(serialport::DataBits::Eight)
@@ -42,11 +52,6 @@ pub fn open_port(
         .stop_bits(serialport::StopBits::One)
         .flow_control(serialport::FlowControl::None)
         .dtr_on_open(true)
-        .open()
-        .map_err(|source| SerialError::Open {
-            path: path.to_string(),
-            source,
-        })
 }
 
 /// [`open_port`] as the platform's own type, whose descriptor a caller can wait on.
@@ -56,13 +61,7 @@ pub fn open_native_port(
     baud: u32,
     read_timeout: Duration,
 ) -> Result<serialport::TTYPort, SerialError> {
-    serialport::new(path, baud)
-        .timeout(read_timeout)
-        .data_bits(serialport::DataBits::Eight)
-        .parity(serialport::Parity::None)
-        .stop_bits(serialport::StopBits::One)
-        .flow_control(serialport::FlowControl::None)
-        .dtr_on_open(true)
+    port_settings(path, baud, read_timeout)
         .open_native()
         .map_err(|source| SerialError::Open {
             path: path.to_string(),

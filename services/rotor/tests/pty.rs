@@ -6,7 +6,6 @@
 #![cfg(unix)]
 
 use std::f64::consts::TAU;
-use std::io::{Read, Write};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::thread::JoinHandle;
@@ -38,27 +37,7 @@ impl McuEnd {
         let thread = std::thread::spawn(move || {
             // Holding the pair's own slave keeps the pty alive until the host opens it.
             let _slave = slave;
-            let mut buf = [0u8; 512];
-            let mut out = Vec::new();
-            while !flag.load(Ordering::Relaxed) {
-                let n = match master.read(&mut buf) {
-                    Ok(n) => n,
-                    Err(e) if e.kind() == std::io::ErrorKind::TimedOut => 0,
-                    Err(_) => {
-                        std::thread::sleep(Duration::from_millis(1));
-                        0
-                    }
-                };
-                let now = monotonic_ns();
-                out.clear();
-                if n > 0 {
-                    mcu.receive(&buf[..n], now, &mut out);
-                }
-                mcu.step(now, &mut out);
-                if !out.is_empty() && master.write_all(&out).is_err() {
-                    std::thread::sleep(Duration::from_millis(1));
-                }
-            }
+            aeos_rotor::mcu_port::serve(&mut master, &mut mcu, &flag, |_| true);
             // Dropping the master and the slave removes the pty: the host's port is gone.
             mcu
         });
