@@ -28,7 +28,8 @@ pub use reader::{FlightLog, LogSummary, RawRecord, TopicSummary};
 pub use recorder::{record, RecordOptions, RecordReport};
 pub use reorder::TimeOrdered;
 pub use replayer::{
-    replay, replay_into, replay_with_progress, ReplayOptions, ReplayProgress, ReplayReport, Speed,
+    replay, replay_into, replay_with_progress, shift_message_times, ReplayOptions, ReplayProgress,
+    ReplayReport, Speed,
 };
 pub use sensor_metadata::{SENSOR_METADATA, SENSOR_MODEL_KEY};
 pub use writer::{FlightWriter, WriterOptions};

@@ -287,8 +287,8 @@ pub fn replay_into(
 
 /// A later pass of a looped replay: the message's own times move on with the log's, so that
 /// subscribers see time keep going forward (the trace's origin, and the times after the
-/// trace: `time_ns`, or a scan's start and end).
-fn shift_message_times(kind: MessageKind, data: &mut [u8], offset_ns: u64) {
+/// trace: `time_ns`, or a scan's start and end). Times left unset (0) stay unset.
+pub fn shift_message_times(kind: MessageKind, data: &mut [u8], offset_ns: u64) {
     const AFTER_TRACE: usize = core::mem::size_of::<Trace>();
     let fields: &[usize] = match kind {
         MessageKind::ServiceStatus => &[],

@@ -49,6 +49,10 @@ pub enum BenchCommand {
     /// APE (SE(3)-aligned) against the truth, drift in % of distance, and the time of each
     /// `process_scan` (wall and process CPU time, both of its rayon threads; the simulator runs
     /// between scans, not during).
+    /// Ingest and the LIO over a flight log looped as a soak loops it, offline: the cost per
+    /// scan of each pass for the aged estimator, against a fresh one flying the first pass
+    /// after it (is a soak's slowdown the estimator's or the machine's?).
+    LioSoak(crate::commands::bench_lio_soak::LioSoakArgs),
     LioAccuracy {
         /// Scenes to fly, comma-separated (default: all eight).
         #[arg(long, value_delimiter = ',')]
@@ -221,6 +225,7 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
             };
             crate::commands::bench_policies::run(&config, &run)
         }
+        BenchCommand::LioSoak(args) => crate::commands::bench_lio_soak::run(args),
         BenchCommand::Latency(args) => crate::commands::bench_latency::run(args),
         BenchCommand::CostMap(args) => crate::commands::bench_cost_map::run(args),
         BenchCommand::Stress { latency, stress } => {

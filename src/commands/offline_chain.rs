@@ -42,25 +42,43 @@ pub fn run_chain(
                 continue;
             }
         };
-        buf.fill(record.kind, &record.data);
+        if !buf.fill(record.kind, &record.data) {
+            tracing::warn!(
+                "{}: a message of {} bytes, longer than its type's {}: skipped",
+                record.kind.topic(),
+                record.data.len(),
+                record.kind.size()
+            );
+            problems += 1;
+            continue;
+        }
         on(ChainEvent::Record(&buf));
-        let step: Result<(), ChainError> = match record.kind {
-            MessageKind::RawImu => buf
-                .view::<RawImu>()
-                .map_or(Ok(()), |raw| chain.push_raw_imu(raw).map(|_| ())),
-            MessageKind::RawEncoder => buf
-                .view::<RawEncoder>()
-                .map_or(Ok(()), |raw| chain.push_raw_encoder(raw).map(|_| ())),
-            MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
-                chain.push_packet(packet, &NoClock, |out| on(ChainEvent::Scan(out)))
-            }),
-            _ => Ok(()),
-        };
-        if let Err(e) = step {
+        if let Err(e) = push_record(chain, &buf, |out| on(ChainEvent::Scan(out))) {
             tracing::warn!("{}: {e}", record.kind.topic());
             problems += 1;
         }
     }
     chain.finish(&NoClock, |out| on(ChainEvent::Scan(out)));
     ChainRun { problems }
+}
+
+/// Feeds one sensor message to the chain (anything else is left alone); each scan it
+/// completes goes to `on_scan`.
+pub fn push_record(
+    chain: &mut OdometryChain,
+    buf: &MessageBuf,
+    on_scan: impl FnMut(OdometryOutput<'_>),
+) -> Result<(), ChainError> {
+    match buf.kind() {
+        MessageKind::RawImu => buf
+            .view::<RawImu>()
+            .map_or(Ok(()), |raw| chain.push_raw_imu(raw).map(|_| ())),
+        MessageKind::RawEncoder => buf
+            .view::<RawEncoder>()
+            .map_or(Ok(()), |raw| chain.push_raw_encoder(raw).map(|_| ())),
+        MessageKind::LidarPacket => buf.view::<LidarPacket>().map_or(Ok(()), |packet| {
+            chain.push_packet(packet, &NoClock, on_scan)
+        }),
+        _ => Ok(()),
+    }
 }

@@ -182,15 +182,16 @@ pub fn write_tum(path: &Path, poses: &[(f64, RigidTransform)]) -> Result<(), Tum
 mod tests {
     use super::*;
 
-    fn temp_path(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("aeos-sim-tum-{}", std::process::id()));
-        fs::create_dir_all(&dir).unwrap();
-        dir.join(name)
+    /// A path in a directory of its own, removed when the returned guard drops.
+    fn temp_path(name: &str) -> (tempfile::TempDir, PathBuf) {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join(name);
+        (dir, path)
     }
 
     #[test]
     fn write_then_read_round_trips_exactly() {
-        let path = temp_path("round_trip.txt");
+        let (_dir, path) = temp_path("round_trip.txt");
         let poses: Vec<(f64, RigidTransform)> = (0..20)
             .map(|i| {
                 let t = 1_595_444_159.265_51 + 0.1 * i as f64;
@@ -227,7 +228,7 @@ mod tests {
             ),
         ];
         for (k, (text, line, needle)) in cases.iter().enumerate() {
-            let path = temp_path(&format!("bad{k}.txt"));
+            let (_dir, path) = temp_path(&format!("bad{k}.txt"));
             fs::write(&path, text).unwrap();
             let err = read_tum(&path).unwrap_err().to_string();
             let location = format!("bad{k}.txt:{line}:");
@@ -240,7 +241,7 @@ mod tests {
 
     #[test]
     fn comments_blank_lines_and_unnormalised_quaternions() {
-        let path = temp_path("comments.txt");
+        let (_dir, path) = temp_path("comments.txt");
         fs::write(
             &path,
             "# t x y z qx qy qz qw\n\n  \n1.5 1 2 3 0 0 0 2\n# mid\n2.5 1 2 3 0 0 0.6 0.8\n",
