@@ -24,7 +24,23 @@ use crate::supervisor::{run_with, CpuWakeLatency, Progress, StatusTable};
 #[derive(Debug, Args)]
 pub struct LatencyArgs {
     /// A sensor log: sensor/lidar, sensor/imu, sensor/encoder (e.g. from `aeos sim record`).
-    pub file: PathBuf,
+    #[arg(required_unless_present = "scenes")]
+    pub file: Option<PathBuf>,
+    /// In place of a log: a flight of each of these scenes (`all`: the eight), recorded
+    /// once into --flights and reused, each replayed in turn; one table of every scene.
+    #[arg(long, value_delimiter = ',', conflicts_with_all = ["file", "soak_seconds"])]
+    pub scenes: Vec<String>,
+    /// With --scenes: rounds over the scenes (each scene once a round, so that the
+    /// machine's drift spreads over all of them); the table gives the median and the
+    /// spread of the rounds.
+    #[arg(long, default_value_t = 1, requires = "scenes")]
+    pub runs: u32,
+    /// With --scenes: seconds of each recorded flight (fixed-fast, noise seed 1).
+    #[arg(long, default_value_t = 60.0, requires = "scenes")]
+    pub seconds: f64,
+    /// With --scenes: where the recorded flights are kept and looked for.
+    #[arg(long, default_value = "out/latency-flights", requires = "scenes")]
+    pub flights: PathBuf,
     /// Replay speed factor against the recorded schedule.
     #[arg(long, default_value_t = 1.0, conflicts_with = "max")]
     pub speed: f64,
@@ -74,24 +90,24 @@ impl TransportChoice {
 }
 
 #[derive(Debug, Serialize)]
-struct LatencyReport {
+pub(crate) struct LatencyReport {
     flight: String,
     speed: String,
     /// `zero-copy` (iceoryx2) or `copy` (Unix sockets).
     transport: &'static str,
     scans_in_flight: u64,
     odometry: u64,
-    commands: u64,
-    dropped_scans: u64,
+    pub(crate) commands: u64,
+    pub(crate) dropped_scans: u64,
     /// Commands later than one scan period after their scan.
-    late_commands: u64,
+    pub(crate) late_commands: u64,
     log_seconds: f64,
     /// The whole run, start-up and shutdown of the services included.
     wall_seconds: f64,
-    times_real_time: f64,
+    pub(crate) times_real_time: f64,
     /// Per stage and end to end, corrected for coordinated omission against the scan
     /// period at this speed.
-    latency_us: std::collections::BTreeMap<String, LatencyUs>,
+    pub(crate) latency_us: std::collections::BTreeMap<String, LatencyUs>,
     /// A soak's first and last windows, each like `latency_us`.
     #[serde(skip_serializing_if = "Option::is_none")]
     windows: Option<SoakWindows>,
@@ -99,7 +115,7 @@ struct LatencyReport {
     stress: Option<StressApplied>,
     /// Deliveries the services' publishers gave up and sequence gaps their subscribers saw,
     /// summed over the services (from their last status).
-    bus_drops: u64,
+    pub(crate) bus_drops: u64,
     bus_gaps: u64,
     /// Whether idle CPUs were held to a short wake-up ([supervisor]
     /// max_cpu_wake_latency_us).
@@ -108,11 +124,11 @@ struct LatencyReport {
 
 /// `--transport both`: the two runs and copy / zero-copy per stage.
 #[derive(Debug, Serialize)]
-struct ComparisonReport {
+struct ComparisonReport<'a> {
     flight: String,
     speed: String,
-    zero_copy: LatencyReport,
-    copy: LatencyReport,
+    zero_copy: &'a LatencyReport,
+    copy: &'a LatencyReport,
     copy_over_zero_copy: std::collections::BTreeMap<String, Ratios>,
 }
 
@@ -125,7 +141,7 @@ struct Ratios {
 
 /// What one run needs of the flight.
 struct Flight {
-    path: String,
+    path: PathBuf,
     scans: u64,
     log_seconds: f64,
 }
@@ -136,10 +152,30 @@ pub fn run(args: LatencyArgs) -> anyhow::Result<std::process::ExitCode> {
 
 /// The latency run, optionally inside a [`Stress`] setting (`aeos bench stress`).
 pub fn run_with_stress(
-    mut args: LatencyArgs,
+    args: LatencyArgs,
     stress: Option<StressArgs>,
 ) -> anyhow::Result<std::process::ExitCode> {
-    args.file = crate::commands::bag_input::flight_path(&args.file)?;
+    if !args.scenes.is_empty() {
+        return crate::commands::bench_latency_scenes::run(&args, stress.as_ref());
+    }
+    let file = args
+        .file
+        .as_deref()
+        .context("a flight log to replay, or --scenes")?;
+    let file = crate::commands::bag_input::flight_path(file)?;
+    crate::out_dir::prepare(&args.report, "--report")?;
+    measure(&args, &file, &args.report, stress.as_ref())?;
+    Ok(std::process::ExitCode::SUCCESS)
+}
+
+/// The runs of `file` (one per transport) into `report`, whose reports are written there;
+/// returns them.
+pub(crate) fn measure(
+    args: &LatencyArgs,
+    file: &Path,
+    report_dir: &Path,
+    stress: Option<&StressArgs>,
+) -> anyhow::Result<Vec<LatencyReport>> {
     if args.transport.runs().iter().any(|t| !t.is_built()) {
         anyhow::bail!(
             "--transport copy and --transport both need the copy transport, which this build \
@@ -150,11 +186,11 @@ pub fn run_with_stress(
     if !args.max && !speed_ok {
         anyhow::bail!("--speed must be a positive factor, got {}", args.speed);
     }
-    let log = FlightLog::open(&args.file)?;
+    let log = FlightLog::open(file)?;
     let summary = log.summary();
     for needed in ["sensor/lidar", "sensor/imu", "sensor/encoder"] {
         if !summary.topics.contains_key(needed) {
-            anyhow::bail!("{} has no {needed}: not a sensor log", args.file.display());
+            anyhow::bail!("{} has no {needed}: not a sensor log", file.display());
         }
     }
     let lidar = summary.topics["sensor/lidar"];
@@ -174,42 +210,41 @@ pub fn run_with_stress(
         Some(soak) => anyhow::bail!("--soak-seconds must be a positive number, got {soak}"),
     };
     let flight = Flight {
-        path: args.file.display().to_string(),
+        path: file.to_path_buf(),
         scans,
         log_seconds,
     };
-    crate::out_dir::prepare(&args.report, "--report")?;
     let runs = args.transport.runs();
     let mut reports = Vec::new();
     for &transport in runs {
         // One run keeps the report directory's layout; two get one directory each.
         let dir = if runs.len() == 1 {
-            args.report.clone()
+            report_dir.to_path_buf()
         } else {
-            args.report.join(transport.as_str())
+            report_dir.join(transport.as_str())
         };
-        let report = run_one(&args, &flight, transport, &dir, stress.as_ref())?;
+        let report = run_one(args, &flight, transport, &dir, stress)?;
         // The scans' period at this replay speed (none as fast as it goes).
         let period_ms = (!args.max).then(|| 100.0 / args.speed);
         write_report(&report, period_ms, &dir)?;
         reports.push(report);
     }
     // With both transports, the two side by side (each run's own report is written).
-    if let Ok([zero_copy, copy]) = <[LatencyReport; 2]>::try_from(reports) {
+    if let [zero_copy, copy] = &reports[..] {
         let comparison = compare(zero_copy, copy);
         std::fs::write(
-            args.report.join("report.json"),
+            report_dir.join("report.json"),
             serde_json::to_string_pretty(&comparison)?,
         )?;
         let markdown = comparison_markdown(&comparison);
-        std::fs::write(args.report.join("report.md"), &markdown)?;
+        std::fs::write(report_dir.join("report.md"), &markdown)?;
         println!("{markdown}");
         println!(
             "wrote {}/{{report.json, report.md}} and each run's report in zero-copy/ and copy/",
-            args.report.display()
+            report_dir.display()
         );
     }
-    Ok(std::process::ExitCode::SUCCESS)
+    Ok(reports)
 }
 
 /// One latency run of the flight over `transport`, its recording and onboard.toml in `dir`.
@@ -223,7 +258,7 @@ fn run_one(
     std::fs::create_dir_all(dir).with_context(|| format!("cannot create {}", dir.display()))?;
     let scans_in_flight = flight.scans;
     let recorded = dir.join("pipeline.mcap");
-    let flight_path = flight.path.clone();
+    let flight_path = flight.path.display().to_string();
     let mut replay = vec!["replay".to_string(), flight_path.clone()];
     if args.max {
         replay.push("--max".into());
@@ -291,7 +326,7 @@ fn run_one(
         ])
         .collect();
     table.insert("services".into(), toml::Value::Array(services));
-    let log = aeos_replay::FlightLog::open(&args.file)?;
+    let log = aeos_replay::FlightLog::open(&flight.path)?;
     if let Some(sensor) = crate::commands::log_sensor::sensor_section(&log)? {
         table.insert("sensor".into(), sensor);
     }
@@ -533,7 +568,7 @@ const ORDER: [&str; 7] = [
     "source_to_serial",
 ];
 
-fn compare(zero_copy: LatencyReport, copy: LatencyReport) -> ComparisonReport {
+fn compare<'a>(zero_copy: &'a LatencyReport, copy: &'a LatencyReport) -> ComparisonReport<'a> {
     let ratio = |c: u64, z: u64| (c as f64 / z.max(1) as f64 * 100.0).round() / 100.0;
     let copy_over_zero_copy = ORDER
         .iter()

@@ -6,6 +6,7 @@ mod bag_tools;
 mod bench;
 mod bench_cost_map;
 mod bench_latency;
+mod bench_latency_scenes;
 mod bench_lio_soak;
 mod bench_policies;
 mod doctor;

@@ -241,7 +241,7 @@ fn pictures(kind: SceneKind, seed: u64, out: &Path) -> anyhow::Result<()> {
     Ok(())
 }
 
-fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
+pub(crate) fn record(args: RecordArgs) -> anyhow::Result<ExitCode> {
     let sensor = args.flight.sensor_model(&SensorSettings::default())?;
     let policy = OpenLoopPolicy::from_name(&args.policy, 10.0).with_context(|| {
         format!(
