@@ -227,7 +227,15 @@ pub fn run(args: &LatencyArgs, stress: Option<&StressArgs>) -> anyhow::Result<Ex
         } else {
             format!("{}x", args.speed)
         },
-        stress: stress.map(|s| format!("{s:?}")),
+        stress: stress.map(|s| {
+            let cpus: Vec<String> = s.cpus.iter().map(|c| c.to_string()).collect();
+            format!(
+                "--cpus {} --load {}{}",
+                cpus.join(","),
+                s.load,
+                if s.rt { " --rt" } else { "" }
+            )
+        }),
         scenes,
     };
     let markdown = to_markdown(&report, args.seconds);
