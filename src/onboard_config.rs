@@ -53,6 +53,11 @@ pub struct SupervisorConfig {
     /// use, so that the halves of its splits run at once (default true; the scheduler
     /// otherwise often wakes the helper on the core of the thread that woke it).
     pub pin_lio_threads: bool,
+    /// The stages and the hardware drivers run on SCHED_FIFO at this priority where the
+    /// system permits it (default 50, the priority the systemd unit gives `aeos up`; 0:
+    /// normal priority; 0-99), so that a scan is not kept waiting behind other work. Where
+    /// it is not permitted, a warning names the fix (see `aeos doctor`).
+    pub realtime_priority: u8,
 }
 
 impl Default for SupervisorConfig {
@@ -65,6 +70,7 @@ impl Default for SupervisorConfig {
             stop_timeout_ms: 3000,
             max_cpu_wake_latency_us: 0,
             pin_lio_threads: true,
+            realtime_priority: 50,
         }
     }
 }
@@ -109,6 +115,11 @@ impl SupervisorConfig {
             "supervisor.restart_backoff_max_ms = {} is below restart_backoff_initial_ms = {}",
             self.restart_backoff_max_ms,
             self.restart_backoff_initial_ms
+        );
+        anyhow::ensure!(
+            self.realtime_priority <= 99,
+            "supervisor.realtime_priority = {} is outside its valid range [0, 99] (0: normal priority)",
+            self.realtime_priority
         );
         anyhow::ensure!(
             self.max_cpu_wake_latency_us <= 1_000_000,

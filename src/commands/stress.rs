@@ -34,6 +34,10 @@ pub struct StressApplied {
 pub struct Stress {
     stop: Arc<AtomicBool>,
     hogs: Vec<JoinHandle<()>>,
+    /// This thread's scheduling before `--rt`, put back by [`Stress::stop`]: a second run
+    /// in the same process (`--scenes`, `--transport both`) would otherwise spawn its hogs
+    /// on SCHED_FIFO, where their busy loops starve the machine.
+    before: (i32, libc::sched_param),
     pub applied: StressApplied,
 }
 
@@ -53,10 +57,17 @@ impl Stress {
             let stop = stop.clone();
             hogs.push(std::thread::spawn(move || memory_hog(&stop)));
         }
+        let mut before_param = libc::sched_param { sched_priority: 0 };
+        // SAFETY: plain syscalls on this thread; `before_param` outlives the call.
+        let before_policy = unsafe {
+            libc::sched_getparam(0, &mut before_param);
+            libc::sched_getscheduler(0)
+        };
         let realtime = args.rt && set_fifo(50);
         Ok(Self {
             stop,
             hogs,
+            before: (before_policy.max(0), before_param),
             applied: StressApplied {
                 cpus: args.cpus.clone(),
                 cpu_hogs: args.load,
@@ -71,6 +82,9 @@ impl Stress {
         for hog in self.hogs {
             let _ = hog.join();
         }
+        let (policy, param) = self.before;
+        // SAFETY: this thread, back to the policy and parameters read at the start.
+        unsafe { libc::sched_setscheduler(0, policy, &param) };
     }
 }
 

@@ -46,7 +46,23 @@ pub struct SupervisedChild {
     backoff_initial: Duration,
     backoff_max: Duration,
     stable_after: Duration,
+    /// SCHED_FIFO priority the process starts with, if any.
+    realtime_priority: Option<i32>,
 }
+
+/// The services that run on SCHED_FIFO when `[supervisor] realtime_priority` is set: the
+/// stages and the hardware drivers, not the simulator, replay or recorder that feed and
+/// watch them.
+pub const REALTIME_SERVICES: [&str; 8] = [
+    "ingest",
+    "lio",
+    "panorama",
+    "uncertainty",
+    "controller",
+    "livox",
+    "rotor",
+    "mavlink",
+];
 
 impl SupervisedChild {
     pub fn new(
@@ -55,6 +71,7 @@ impl SupervisedChild {
         program: &Path,
         bus: &BusConfig,
         supervisor: &SupervisorConfig,
+        realtime_permitted: bool,
     ) -> Self {
         let args = entry.args.clone().unwrap_or_else(|| {
             let mut args = vec!["service".to_string(), entry.name.clone()];
@@ -82,6 +99,10 @@ impl SupervisedChild {
             backoff_initial: Duration::from_millis(supervisor.restart_backoff_initial_ms),
             backoff_max: Duration::from_millis(supervisor.restart_backoff_max_ms),
             stable_after: Duration::from_secs_f64(supervisor.stable_after_s.max(0.0)),
+            realtime_priority: (realtime_permitted
+                && supervisor.realtime_priority > 0
+                && REALTIME_SERVICES.contains(&entry.name.as_str()))
+            .then_some(i32::from(supervisor.realtime_priority)),
         }
     }
 
@@ -98,18 +119,32 @@ impl SupervisedChild {
             // Its own process group: a Ctrl-C reaches only the supervisor, which stops the
             // services in order, upstream first, so that nothing in flight is lost.
             .process_group(0);
-        // SAFETY: prctl is async-signal-safe; it makes the child end when the supervisor
-        // dies, so that no service outlives it.
+        let realtime = self.realtime_priority;
+        // SAFETY: prctl and sched_setscheduler are async-signal-safe. The first makes the
+        // child end when the supervisor dies, so that no service outlives it; the second
+        // puts it on SCHED_FIFO (its threads inherit it), which the supervisor found
+        // permitted before it started anything.
         unsafe {
-            command.pre_exec(|| {
+            command.pre_exec(move || {
                 libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGTERM);
+                if let Some(priority) = realtime {
+                    let param = libc::sched_param {
+                        sched_priority: priority,
+                    };
+                    libc::sched_setscheduler(0, libc::SCHED_FIFO, &param);
+                }
                 Ok(())
             });
         }
         let spawned = command.spawn();
         match spawned {
             Ok(child) => {
-                tracing::info!("{}: started, pid {}", self.name, child.id());
+                match self.realtime_priority {
+                    Some(p) => {
+                        tracing::info!("{}: started, pid {}, SCHED_FIFO {p}", self.name, child.id())
+                    }
+                    None => tracing::info!("{}: started, pid {}", self.name, child.id()),
+                }
                 if let (Some(exited), Some(fault)) = (self.exited_at.take(), self.faults.last_mut())
                 {
                     fault.restarted_after_s = Some(exited.elapsed().as_secs_f64());

@@ -3,6 +3,7 @@
 
 mod child;
 mod domain_owner;
+pub mod realtime;
 pub mod status_table;
 pub mod wake_latency;
 
@@ -78,11 +79,19 @@ pub fn run_with(
     let _owner = domain_owner::DomainOwner::claim(&bus_config.domain)?;
     let exe = std::env::current_exe()?;
     let _wake_latency = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us);
+    let realtime = realtime::stages_may_run_realtime(config.supervisor.realtime_priority);
     let mut children: Vec<SupervisedChild> = config
         .services
         .iter()
         .map(|entry| {
-            SupervisedChild::new(entry, config_path, &exe, &bus_config, &config.supervisor)
+            SupervisedChild::new(
+                entry,
+                config_path,
+                &exe,
+                &bus_config,
+                &config.supervisor,
+                realtime,
+            )
         })
         .collect();
     let period = Duration::from_secs_f64(config.supervisor.status_period_s.max(0.05));

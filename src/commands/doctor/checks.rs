@@ -71,25 +71,19 @@ fn realtime_scheduling() -> Finding {
     };
     // SAFETY: a valid rlimit to write into.
     unsafe { libc::getrlimit(libc::RLIMIT_RTPRIO, &mut limit) };
-    // SAFETY: plain syscalls on the calling thread with valid parameters.
-    let before = unsafe { libc::sched_getscheduler(0) };
-    let param = libc::sched_param { sched_priority: 1 };
-    // SAFETY: as above; `param` outlives the call.
-    let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc == 0 {
-        let back = libc::sched_param { sched_priority: 0 };
-        // SAFETY: as above.
-        unsafe { libc::sched_setscheduler(0, before.max(0), &back) };
-        return Finding::ok(
-            WHAT,
-            format!("permitted (RLIMIT_RTPRIO {})", rlimit_text(limit.rlim_cur)),
-        );
-    }
+    let refused = match crate::supervisor::realtime::fifo_permitted(1) {
+        Ok(()) => {
+            return Finding::ok(
+                WHAT,
+                format!("permitted (RLIMIT_RTPRIO {})", rlimit_text(limit.rlim_cur)),
+            )
+        }
+        Err(e) => e,
+    };
     Finding::warn(
         WHAT,
         format!(
-            "not permitted: {} (RLIMIT_RTPRIO {})",
-            std::io::Error::last_os_error(),
+            "not permitted: {refused} (RLIMIT_RTPRIO {})",
             rlimit_text(limit.rlim_cur)
         ),
         "run `aeos up` from the systemd unit in config/systemd/ (CPUSchedulingPolicy=fifo), \
