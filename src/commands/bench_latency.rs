@@ -557,7 +557,8 @@ fn write_report(report: &LatencyReport, period_ms: Option<f64>, dir: &Path) -> a
     Ok(())
 }
 
-const ORDER: [&str; 7] = [
+/// The stages in chain order, end to end, and (with `--links`) serial.
+pub(crate) const ORDER: [&str; 7] = [
     "ingest",
     "lio",
     "panorama",

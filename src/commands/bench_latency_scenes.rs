@@ -10,19 +10,13 @@ use std::process::ExitCode;
 use anyhow::Context;
 use serde::Serialize;
 
-use crate::commands::bench_latency::{measure, LatencyArgs, LatencyReport};
+use crate::commands::bench_latency::{measure, LatencyArgs, LatencyReport, ORDER};
 use crate::commands::latency_stats::END_TO_END;
 use crate::commands::sim::{record, FlightArgs, RecordArgs};
 use crate::commands::stress::StressArgs;
 
-const COLUMNS: [&str; 6] = [
-    "ingest",
-    "lio",
-    "panorama",
-    "uncertainty",
-    "controller",
-    END_TO_END,
-];
+/// The stages and end to end: [`ORDER`] without the serial link.
+const COLUMNS: &[&str] = ORDER.split_at(6).0;
 
 /// The machine a table was measured on, so that runs on other CPUs can be compared.
 #[derive(Debug, Serialize)]
@@ -274,7 +268,7 @@ fn to_markdown(r: &ScenesReport, seconds: f64) -> String {
     for row in &r.scenes {
         s.push_str(&format!("| {} |", row.scene));
         for c in COLUMNS {
-            match row.median_us.get(c) {
+            match row.median_us.get(*c) {
                 Some(q) => s.push_str(&format!(" {} / {} |", ms(q.p50), ms(q.p99))),
                 None => s.push_str(" - |"),
             }
