@@ -263,6 +263,18 @@ mod tests {
     use super::*;
 
     #[test]
+    fn a_realtime_priority_above_99_is_refused_by_name() {
+        let mut supervisor = SupervisorConfig {
+            realtime_priority: 100,
+            ..SupervisorConfig::default()
+        };
+        let error = supervisor.validate().unwrap_err().to_string();
+        assert!(error.contains("realtime_priority = 100"), "{error}");
+        supervisor.realtime_priority = 0;
+        supervisor.validate().unwrap();
+    }
+
+    #[test]
     fn sections_a_lockstep_flight_ignores_are_named() {
         let shipped = OnboardConfig::load(Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),

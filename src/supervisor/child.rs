@@ -266,3 +266,66 @@ fn describe_exit(status: std::process::ExitStatus) -> String {
         _ => "unknown".to_string(),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn child(name: &str, priority: u8, permitted: bool) -> SupervisedChild {
+        let entry = ServiceEntry {
+            name: name.to_string(),
+            args: Some(vec!["30".to_string()]),
+            finishes_run: false,
+        };
+        let supervisor = SupervisorConfig {
+            realtime_priority: priority,
+            ..SupervisorConfig::default()
+        };
+        SupervisedChild::new(
+            &entry,
+            None,
+            Path::new("/bin/sleep"),
+            &BusConfig::default(),
+            &supervisor,
+            permitted,
+        )
+    }
+
+    fn policy_of(child: &SupervisedChild) -> i32 {
+        let pid = child.pid().expect("started") as libc::pid_t;
+        // SAFETY: a query of a child process that is alive until the test kills it.
+        unsafe { libc::sched_getscheduler(pid) }
+    }
+
+    #[test]
+    fn a_stage_starts_on_sched_fifo_and_the_recorder_does_not() {
+        if crate::supervisor::realtime::fifo_permitted(50).is_err() {
+            eprintln!("skipped: SCHED_FIFO is not permitted here");
+            return;
+        }
+        let mut stage = child("lio", 50, true);
+        let mut recorder = child("record", 50, true);
+        let mut normal = child("lio", 0, true);
+        for c in [&mut stage, &mut recorder, &mut normal] {
+            c.start();
+        }
+        let policies = [&stage, &recorder, &normal].map(policy_of);
+        for c in [&mut stage, &mut recorder, &mut normal] {
+            c.request_stop();
+            c.wait_stopped(Duration::from_secs(2));
+        }
+        assert_eq!(policies[0], libc::SCHED_FIFO, "the stage");
+        assert_eq!(policies[1], libc::SCHED_OTHER, "the recorder");
+        assert_eq!(policies[2], libc::SCHED_OTHER, "realtime_priority = 0");
+    }
+
+    #[test]
+    fn where_fifo_is_not_permitted_a_stage_starts_at_normal_priority() {
+        let mut stage = child("lio", 50, false);
+        stage.start();
+        let policy = policy_of(&stage);
+        stage.request_stop();
+        stage.wait_stopped(Duration::from_secs(2));
+        assert_eq!(policy, libc::SCHED_OTHER);
+    }
+}
