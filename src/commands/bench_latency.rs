@@ -97,14 +97,14 @@ pub(crate) struct LatencyReport {
     transport: &'static str,
     scans_in_flight: u64,
     odometry: u64,
-    pub(crate) commands: u64,
+    commands: u64,
     pub(crate) dropped_scans: u64,
     /// Commands later than one scan period after their scan.
     pub(crate) late_commands: u64,
     log_seconds: f64,
     /// The whole run, start-up and shutdown of the services included.
     wall_seconds: f64,
-    pub(crate) times_real_time: f64,
+    times_real_time: f64,
     /// Per stage and end to end, corrected for coordinated omission against the scan
     /// period at this speed.
     pub(crate) latency_us: std::collections::BTreeMap<String, LatencyUs>,

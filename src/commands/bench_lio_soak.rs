@@ -68,9 +68,7 @@ impl PassCost {
         }
         Ok(())
     }
-}
 
-impl PassCost {
     fn per_scan(&self, total: usize) -> f64 {
         total as f64 / self.wall_ms.len().max(1) as f64
     }
