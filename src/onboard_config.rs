@@ -47,7 +47,9 @@ pub struct SupervisorConfig {
     pub stop_timeout_ms: u64,
     /// While the services run, idle CPUs are held to at most this wake-up latency
     /// through the kernel's PM QoS request, `/dev/cpu_dma_latency` (default 0 us: no deep
-    /// idle state; costs power). Negative: the idle states are left alone.
+    /// idle state; costs power). Where the kernel has no cpuidle driver and would ignore
+    /// the request, 0 us is held by a SCHED_IDLE poller per core. Negative: the idle states
+    /// are left alone.
     pub max_cpu_wake_latency_us: i64,
     /// The LIO's two worker threads each pinned to its own core of those the process may
     /// use, so that the halves of its splits run at once (default true; the scheduler

@@ -370,10 +370,8 @@ fn run_one(
         bus_gaps = reported.iter().map(|s| s.sequence_gaps).sum();
     };
     let stress = stress.map(Stress::start).transpose()?;
-    // The supervisor holds the same request; this one only finds out whether it holds.
-    let cpu_idle = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us)
-        .state()
-        .describe();
+    // The supervisor holds the request; this only finds out what it will hold.
+    let cpu_idle = CpuWakeLatency::probe(config.supervisor.max_cpu_wake_latency_us).describe();
     let started = Instant::now();
     let ran = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick));
     let wall_seconds = started.elapsed().as_secs_f64();

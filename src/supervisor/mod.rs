@@ -3,6 +3,7 @@
 
 mod child;
 mod domain_owner;
+pub mod idle_poll;
 pub mod realtime;
 pub mod status_table;
 pub mod wake_latency;
