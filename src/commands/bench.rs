@@ -149,7 +149,8 @@ pub fn run(command: BenchCommand) -> anyhow::Result<ExitCode> {
                     .stdin(Stdio::null())
                     .spawn()
             };
-            let wake_latency = CpuWakeLatency::request(max_cpu_wake_latency_us);
+            // The hop bench's peers run at normal priority, where pollers would delay them.
+            let wake_latency = CpuWakeLatency::request(max_cpu_wake_latency_us, false);
             let report = run_hop_bench(&config, &spawn_peer)?;
             println!("{}", wake_latency.state().describe());
             println!("{}", report.to_markdown());

@@ -371,7 +371,11 @@ fn run_one(
     };
     let stress = stress.map(Stress::start).transpose()?;
     // The supervisor holds the request; this only finds out what it will hold.
-    let cpu_idle = CpuWakeLatency::probe(config.supervisor.max_cpu_wake_latency_us).describe();
+    let cpu_idle = CpuWakeLatency::probe(
+        config.supervisor.max_cpu_wake_latency_us,
+        crate::supervisor::realtime::stages_would_run_realtime(config.supervisor.realtime_priority),
+    )
+    .describe();
     let started = Instant::now();
     let ran = run_with(&config, Some(&path), bus, Progress::Callback(&mut tick));
     let wall_seconds = started.elapsed().as_secs_f64();

@@ -30,48 +30,61 @@ pub struct IdlePollers {
     stop: Arc<AtomicBool>,
     threads: Vec<JoinHandle<()>>,
     cpus: Vec<usize>,
+    thread_ids: Vec<libc::pid_t>,
 }
 
 impl IdlePollers {
-    /// A poller on each of `cpus`. A thread that cannot be pinned or put on SCHED_IDLE
-    /// stops at once (logged): a poller at normal priority would take time from the stages.
+    /// A poller on each of `cpus`, each pinned and on SCHED_IDLE when this returns. A
+    /// thread that cannot be pinned or put on SCHED_IDLE stops at once (logged): a poller
+    /// at normal priority would take time from the stages.
     pub fn start(cpus: &[usize]) -> Self {
         let stop = Arc::new(AtomicBool::new(false));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel();
         let mut threads = Vec::with_capacity(cpus.len());
-        let mut started = Vec::with_capacity(cpus.len());
         for &cpu in cpus {
             let stop = Arc::clone(&stop);
+            let ready = ready_tx.clone();
             let spawned = std::thread::Builder::new()
                 .name(format!("idle-poll-{cpu}"))
                 .spawn(move || {
-                    if let Err(e) = crate::affinity::pin_this_thread(&[cpu])
-                        .and_then(|()| sched_idle_this_thread().map_err(anyhow::Error::from))
-                    {
+                    let placed = crate::affinity::pin_this_thread(&[cpu])
+                        .and_then(|()| sched_idle_this_thread().map_err(anyhow::Error::from));
+                    if let Err(e) = placed {
                         tracing::warn!("idle poller on core {cpu} not started: {e:#}");
+                        let _ = ready.send(None);
                         return;
                     }
+                    // SAFETY: a plain syscall without arguments.
+                    let _ = ready.send(Some((cpu, unsafe { libc::gettid() })));
+                    drop(ready);
                     while !stop.load(Ordering::Relaxed) {
                         std::hint::spin_loop();
                     }
                 });
             match spawned {
-                Ok(thread) => {
-                    threads.push(thread);
-                    started.push(cpu);
-                }
+                Ok(thread) => threads.push(thread),
                 Err(e) => tracing::warn!("idle poller on core {cpu} not started: {e}"),
             }
         }
+        drop(ready_tx);
+        // One word from each thread spawned: where it runs, or that it stopped.
+        let (cpus, thread_ids) = ready_rx.iter().take(threads.len()).flatten().unzip();
         Self {
             stop,
             threads,
-            cpus: started,
+            cpus,
+            thread_ids,
         }
     }
 
-    /// The cores a poller was started on.
+    /// The cores a poller runs on.
     pub fn cpus(&self) -> &[usize] {
         &self.cpus
+    }
+
+    /// The pollers' thread ids, in the order of [`cpus`](Self::cpus).
+    pub fn thread_ids(&self) -> &[libc::pid_t] {
+        &self.thread_ids
     }
 }
 
@@ -113,35 +126,17 @@ mod tests {
     fn pollers_spin_on_sched_idle_and_stop_when_dropped() {
         let cpus = crate::affinity::allowed_cpus().expect("this thread's cores");
         let pollers = IdlePollers::start(&cpus);
-        assert_eq!(pollers.cpus(), cpus.as_slice());
-        let sched_idle_pollers = || {
-            std::fs::read_dir("/proc/self/task")
-                .expect("this process's threads")
-                .filter_map(|entry| {
-                    let tid: i32 = entry.ok()?.file_name().to_str()?.parse().ok()?;
-                    let name =
-                        std::fs::read_to_string(format!("/proc/self/task/{tid}/comm")).ok()?;
-                    // SAFETY: a plain syscall reading another thread's policy.
-                    let policy = unsafe { libc::sched_getscheduler(tid) };
-                    (name.starts_with("idle-poll-") && policy == libc::SCHED_IDLE).then_some(tid)
-                })
-                .count()
-        };
-        // Each poller sets its own policy as it starts.
-        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(10);
-        while sched_idle_pollers() < cpus.len() && std::time::Instant::now() < deadline {
-            std::thread::sleep(std::time::Duration::from_millis(10));
+        let mut placed = pollers.cpus().to_vec();
+        placed.sort_unstable();
+        assert_eq!(placed, cpus);
+        let thread_ids = pollers.thread_ids().to_vec();
+        for &tid in &thread_ids {
+            // SAFETY: a plain syscall reading another thread's policy.
+            assert_eq!(unsafe { libc::sched_getscheduler(tid) }, libc::SCHED_IDLE);
         }
-        assert_eq!(sched_idle_pollers(), cpus.len());
         drop(pollers);
-        let left = std::fs::read_dir("/proc/self/task")
-            .expect("this process's threads")
-            .filter_map(|entry| {
-                let tid = entry.ok()?.file_name();
-                std::fs::read_to_string(format!("/proc/self/task/{}/comm", tid.to_str()?)).ok()
-            })
-            .filter(|name| name.starts_with("idle-poll-"))
-            .count();
-        assert_eq!(left, 0);
+        for tid in thread_ids {
+            assert!(!std::path::Path::new(&format!("/proc/self/task/{tid}")).exists());
+        }
     }
 }

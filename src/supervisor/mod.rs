@@ -79,8 +79,9 @@ pub fn run_with(
 ) -> anyhow::Result<Outcome> {
     let _owner = domain_owner::DomainOwner::claim(&bus_config.domain)?;
     let exe = std::env::current_exe()?;
-    let _wake_latency = CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us);
     let realtime = realtime::stages_may_run_realtime(config.supervisor.realtime_priority);
+    let _wake_latency =
+        CpuWakeLatency::request(config.supervisor.max_cpu_wake_latency_us, realtime);
     let mut children: Vec<SupervisedChild> = config
         .services
         .iter()

@@ -20,6 +20,11 @@ pub fn fifo_permitted(priority: i32) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Whether the stages will run on SCHED_FIFO at `priority` (0: never), without a word.
+pub fn stages_would_run_realtime(priority: u8) -> bool {
+    priority > 0 && fifo_permitted(i32::from(priority)).is_ok()
+}
+
 /// Whether the configured priority can be used, with a warning naming the fix when not.
 pub fn stages_may_run_realtime(priority: u8) -> bool {
     if priority == 0 {

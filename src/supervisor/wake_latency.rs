@@ -21,6 +21,9 @@ pub enum WakeLatencyState {
     /// Held at 0 us by a SCHED_IDLE poller on each of this many cores: the kernel has no
     /// cpuidle driver and would halt idle CPUs whatever the request.
     Polled(usize),
+    /// Asked for 0 us, but the kernel has no cpuidle driver and the stages are not on
+    /// SCHED_FIFO, which polling needs: idle CPUs halt.
+    Halting,
     /// Not asked for (a negative limit in the configuration).
     Off,
     /// Asked for, but the kernel file could not be opened or written (logged).
@@ -35,6 +38,10 @@ impl WakeLatencyState {
                 "CPU wake-up latency held at 0 us by polling on {cores} core(s) (the kernel \
                  has no cpuidle driver)"
             ),
+            WakeLatencyState::Halting => {
+                "idle CPUs halt (no cpuidle driver; polled only with the stages on SCHED_FIFO)"
+                    .into()
+            }
             WakeLatencyState::Off => "CPU idle states left alone".into(),
             WakeLatencyState::Refused => "CPU wake-up latency not permitted".into(),
         }
@@ -53,34 +60,53 @@ impl CpuWakeLatency {
     /// Holds idle CPUs to at most `max_us` microseconds of wake-up latency; a negative
     /// value asks for nothing. Where the kernel refuses (no such file, not root) it warns
     /// and returns a request that holds nothing: the pipeline runs as it would without.
-    /// Where the kernel would ignore 0 us (no cpuidle driver), idle pollers hold it.
-    pub fn request(max_us: i64) -> Self {
+    ///
+    /// Where the kernel would ignore 0 us (no cpuidle driver), idle pollers hold it, but
+    /// only when `stages_realtime`: a SCHED_FIFO stage takes a polled core at once, while
+    /// one at normal priority can wait out a poller's time slice (measured: the chain's p99
+    /// rose to 9.4-12.5 ms from 6.9-8.7 ms on SCHED_FIFO, 8 scenes, docs/results/latency.md).
+    pub fn request(max_us: i64, stages_realtime: bool) -> Self {
         let mut request = Self::request_from_kernel(max_us);
-        if request.state == WakeLatencyState::Held(0) && kernel_always_halts() {
-            match crate::affinity::allowed_cpus() {
-                Ok(cpus) => {
-                    let pollers = IdlePollers::start(&cpus);
-                    tracing::info!(
-                        "no cpuidle driver: idle cores {:?} polled on SCHED_IDLE while the \
-                         pipeline runs",
-                        pollers.cpus()
-                    );
-                    request.state = WakeLatencyState::Polled(pollers.cpus().len());
-                    request._pollers = Some(pollers);
-                }
-                Err(e) => tracing::warn!("idle CPUs not polled: {e:#}"),
+        if request.state != WakeLatencyState::Held(0) || !kernel_always_halts() {
+            return request;
+        }
+        if !stages_realtime {
+            tracing::warn!(
+                "the kernel has no cpuidle driver, so idle cores halt whatever \
+                 {PM_QOS_CPU_LATENCY} asks; they are polled only while the stages run on \
+                 SCHED_FIFO ([supervisor] realtime_priority > 0, where permitted)"
+            );
+            request.state = WakeLatencyState::Halting;
+            return request;
+        }
+        match crate::affinity::allowed_cpus() {
+            Ok(cpus) => {
+                let pollers = IdlePollers::start(&cpus);
+                tracing::info!(
+                    "no cpuidle driver: idle cores {:?} polled on SCHED_IDLE while the \
+                     pipeline runs (threads {:?})",
+                    pollers.cpus(),
+                    pollers.thread_ids()
+                );
+                request.state = WakeLatencyState::Polled(pollers.cpus().len());
+                request._pollers = Some(pollers);
             }
+            Err(e) => tracing::warn!("idle CPUs not polled: {e:#}"),
         }
         request
     }
 
     /// What [`request`](Self::request) would hold here, without holding it.
-    pub fn probe(max_us: i64) -> WakeLatencyState {
+    pub fn probe(max_us: i64, stages_realtime: bool) -> WakeLatencyState {
         match Self::request_from_kernel(max_us).state {
-            WakeLatencyState::Held(0) if kernel_always_halts() => crate::affinity::allowed_cpus()
-                .map_or(WakeLatencyState::Held(0), |cpus| {
+            WakeLatencyState::Held(0) if kernel_always_halts() => {
+                if !stages_realtime {
+                    return WakeLatencyState::Halting;
+                }
+                crate::affinity::allowed_cpus().map_or(WakeLatencyState::Held(0), |cpus| {
                     WakeLatencyState::Polled(cpus.len())
-                }),
+                })
+            }
             state => state,
         }
     }
@@ -128,5 +154,39 @@ impl CpuWakeLatency {
 
     pub fn state(&self) -> WakeLatencyState {
         self.state
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Pollers only for stages on SCHED_FIFO, and only where the kernel would halt anyway.
+    #[test]
+    fn idle_cores_are_polled_only_for_realtime_stages_on_a_halting_kernel() {
+        assert_eq!(
+            CpuWakeLatency::request(-1, true).state(),
+            WakeLatencyState::Off
+        );
+        let normal = CpuWakeLatency::request(0, false);
+        assert!(normal._pollers.is_none());
+        let realtime = CpuWakeLatency::request(0, true);
+        match (normal.state(), kernel_always_halts()) {
+            (WakeLatencyState::Refused, _) => {
+                assert_eq!(realtime.state(), WakeLatencyState::Refused);
+            }
+            (state, true) => {
+                assert_eq!(state, WakeLatencyState::Halting);
+                assert!(matches!(realtime.state(), WakeLatencyState::Polled(n) if n > 0));
+                assert!(realtime._pollers.is_some());
+            }
+            (state, false) => {
+                assert_eq!(state, WakeLatencyState::Held(0));
+                assert_eq!(realtime.state(), WakeLatencyState::Held(0));
+                assert!(realtime._pollers.is_none());
+            }
+        }
+        assert_eq!(CpuWakeLatency::probe(0, true), realtime.state());
+        assert_eq!(CpuWakeLatency::probe(0, false), normal.state());
     }
 }

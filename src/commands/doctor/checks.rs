@@ -15,6 +15,10 @@ pub fn all(config: &OnboardConfig) -> Vec<Finding> {
         shared_memory(Path::new("/dev/shm")),
         realtime_scheduling(),
         realtime_runtime(),
+        cpu_idle(
+            config.supervisor.max_cpu_wake_latency_us,
+            config.supervisor.realtime_priority,
+        ),
         udp_receive_buffer(config.livox.receive_buffer_bytes),
         iceoryx2_config(),
         serial_port(
@@ -97,6 +101,49 @@ fn rlimit_text(value: libc::rlim_t) -> String {
         "unlimited".to_string()
     } else {
         value.to_string()
+    }
+}
+
+/// What holds idle CPUs awake while the pipeline runs: the PM QoS request, or, where the
+/// kernel has no cpuidle driver to honour it, the supervisor's pollers.
+fn cpu_idle(max_cpu_wake_latency_us: i64, realtime_priority: u8) -> Finding {
+    use crate::supervisor::wake_latency::WakeLatencyState;
+    const WHAT: &str = "CPU idle";
+    let driver = std::fs::read_to_string("/sys/devices/system/cpu/cpuidle/current_driver")
+        .map_or_else(|_| "no cpuidle".to_owned(), |d| d.trim().to_owned());
+    let realtime = crate::supervisor::realtime::stages_would_run_realtime(realtime_priority);
+    match crate::supervisor::CpuWakeLatency::probe(max_cpu_wake_latency_us, realtime) {
+        WakeLatencyState::Held(us) => Finding::ok(
+            WHAT,
+            format!("cpuidle driver {driver}: idle cores held to {us} us of wake-up latency"),
+        ),
+        WakeLatencyState::Polled(cores) => Finding::ok(
+            WHAT,
+            format!(
+                "cpuidle driver {driver}, so idle cores halt whatever PM QoS asks: the \
+                 supervisor polls {cores} core(s) on SCHED_IDLE while the pipeline runs \
+                 (costs power; max_cpu_wake_latency_us = -1 turns it off)"
+            ),
+        ),
+        WakeLatencyState::Halting => Finding::warn(
+            WHAT,
+            format!(
+                "cpuidle driver {driver}, so idle cores halt whatever PM QoS asks, and the \
+                 stages are not on SCHED_FIFO, which polling them needs"
+            ),
+            "allow SCHED_FIFO (see the SCHED_FIFO check) with realtime_priority > 0",
+        ),
+        WakeLatencyState::Off => Finding::ok(
+            WHAT,
+            format!(
+                "cpuidle driver {driver}: idle states left alone (max_cpu_wake_latency_us < 0)"
+            ),
+        ),
+        WakeLatencyState::Refused => Finding::warn(
+            WHAT,
+            "/dev/cpu_dma_latency cannot be held: idle cores may wake slowly",
+            "run `aeos up` as root or from the systemd unit in config/systemd/",
+        ),
     }
 }
 
@@ -248,6 +295,25 @@ mod tests {
         let finding = shared_memory(Path::new("/nonexistent/shm"));
         assert_eq!(finding.verdict, Verdict::Fail);
         assert!(finding.fix.is_some_and(|f| f.contains("tmpfs")));
+    }
+
+    #[test]
+    fn cpu_idle_says_what_holds_idle_cores_awake() {
+        let off = cpu_idle(-1, 50);
+        assert_eq!(off.verdict, Verdict::Ok);
+        assert!(off.found.contains("left alone"), "{}", off.found);
+        use crate::supervisor::wake_latency::WakeLatencyState;
+        for priority in [0, 50] {
+            let held = cpu_idle(0, priority);
+            let realtime = crate::supervisor::realtime::stages_would_run_realtime(priority);
+            let expected = match crate::supervisor::CpuWakeLatency::probe(0, realtime) {
+                WakeLatencyState::Polled(_) => "polls",
+                WakeLatencyState::Halting => "which polling them needs",
+                WakeLatencyState::Refused => "cannot be held",
+                _ => "held to 0 us",
+            };
+            assert!(held.found.contains(expected), "{}", held.found);
+        }
     }
 
     #[test]
