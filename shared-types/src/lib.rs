@@ -37,7 +37,9 @@ pub use odometry::{GroundTruth, Odometry, RegisteredScan, WorldPoint};
 pub use panorama::Panorama;
 pub use ports::{InPlace, Inbox, InputErrors, Outbox, Topics};
 pub use scan::{scan_flags, LidarScan, ScanPoint};
-pub use sensor::{AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint};
+pub use sensor::{
+    AccelUnit, GyroUnit, LidarPacket, RawEncoder, RawImu, RawLidarPoint, STANDARD_GRAVITY_M_S2,
+};
 pub use sensor_model::{
     FieldOfView, Mounting, ScanPattern, SensorModel, SensorModelError, SensorSettings,
     SENSOR_PRESETS,

@@ -40,6 +40,9 @@ impl LidarPacket {
     }
 }
 
+/// Standard gravity in m/s^2 (exact by definition): one [`AccelUnit::StandardGravity`].
+pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
+
 /// Unit of a raw accelerometer reading.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 #[repr(u32)]

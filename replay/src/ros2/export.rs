@@ -36,8 +36,6 @@ pub const MOTOR_BASE_FRAME: &str = "motor_base";
 pub const ROTOR_FRAME: &str = "rotor";
 pub const LIDAR_FRAME: &str = "lidar";
 
-const STANDARD_GRAVITY: f64 = 9.80665;
-
 /// What an export wrote, per topic.
 #[derive(Debug, Clone, Default)]
 pub struct ExportReport {
@@ -226,7 +224,7 @@ impl BagWriter {
     /// The IMU in m/s² and rad/s, as ROS has it.
     pub fn imu(&mut self, imu: &RawImu) -> Result<(), BagError> {
         let accel_scale = if imu.accel_unit == AccelUnit::StandardGravity as u32 {
-            STANDARD_GRAVITY
+            aeos_types::STANDARD_GRAVITY_M_S2
         } else {
             1.0
         };

@@ -2,12 +2,10 @@
 
 use core::f64::consts::PI;
 
-use aeos_types::{AccelUnit, GyroUnit, Imu, Message, RawImu, Trace};
+use aeos_types::{AccelUnit, GyroUnit, Imu, Message, RawImu, Trace, STANDARD_GRAVITY_M_S2};
 
 use crate::IngestError;
 
-/// Standard gravity in m/s^2 (exact by definition).
-pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
 /// Radians in one degree.
 pub const RADIANS_PER_DEGREE: f64 = PI / 180.0;
 

@@ -1,11 +1,9 @@
 //! The IMU payload (`LivoxLidarImuRawPoint`): gyro x, y, z in rad/s, then acceleration x,
 //! y, z in g, six little-endian f32, in the LiDAR's frame.
 
-use aeos_types::{AccelUnit, GyroUnit, RawImu};
+use aeos_types::{AccelUnit, GyroUnit, RawImu, STANDARD_GRAVITY_M_S2};
 
 pub const IMU_PAYLOAD_LEN: usize = 24;
-/// What one g is, as ingest converts it back.
-pub const STANDARD_GRAVITY_M_S2: f64 = 9.80665;
 
 fn f32_at(bytes: &[u8], at: usize) -> f32 {
     let mut b = [0u8; 4];
