@@ -185,3 +185,70 @@ fn bad_names_and_settings_get_an_error_naming_them() {
         assert!(stderr.contains(named), "{to}: {stderr}");
     }
 }
+
+/// A TUM log flying along x at `speed` m/s for 30 s.
+fn straight_log(path: &Path, speed: f64) {
+    let lines: String = (0..=300)
+        .map(|i| {
+            let t = i as f64 * 0.1;
+            format!("{t:.1} {:.3} 0 1.5 0 0 0 1\n", speed * t)
+        })
+        .collect();
+    std::fs::write(path, lines).expect("write the log");
+}
+
+/// Mean speed of a TUM trajectory between its first and last pose.
+fn mean_speed(trajectory: &[[f64; 4]]) -> f64 {
+    let length: f64 = trajectory
+        .windows(2)
+        .map(|w| ((w[1][1] - w[0][1]).powi(2) + (w[1][2] - w[0][2]).powi(2)).sqrt())
+        .sum();
+    length / (trajectory[trajectory.len() - 1][0] - trajectory[0][0])
+}
+
+#[test]
+fn a_logged_flight_s_speed_is_flown_along_the_scene_and_keys_the_cache() {
+    let domain = Domain::new("eval_motion", Delivery::Lossless);
+    let dir = temp_dir();
+    let out = file_in(&dir, "out");
+    let (slow, fast) = (file_in(&dir, "slow.tum"), file_in(&dir, "fast.tum"));
+    straight_log(&slow, 1.0);
+    straight_log(&fast, 2.0);
+    for (log, speed) in [(&slow, 1.0), (&fast, 2.0)] {
+        let (code, stdout, stderr) = eval(&domain, &out, "full", &["--motion", path_str(log)]);
+        assert_eq!(code, 0, "{stdout}\n{stderr}");
+        assert!(
+            stdout.contains("(1 flown now"),
+            "the log at {speed} m/s was not flown: {stdout}"
+        );
+        let truth = tum(&flight_dir(&out, "full").join("groundtruth.tum"));
+        let flown = mean_speed(&truth);
+        assert!(
+            (flown - speed).abs() < 0.1 * speed,
+            "flew {flown} m/s along the road tunnel with a log at {speed} m/s"
+        );
+        let report = std::fs::read_to_string(out.join("eval.md")).expect("eval.md");
+        assert!(
+            report.contains("the speed over time of the logged flight"),
+            "{report}"
+        );
+    }
+
+    let missing = file_in(&dir, "missing.tum");
+    let (code, _, stderr) = eval(&domain, &out, "full", &["--motion", path_str(&missing)]);
+    assert_ne!(code, 0);
+    assert!(
+        stderr.contains("protocol.motion_log") && stderr.contains("missing.tum"),
+        "{stderr}"
+    );
+    let settings = file_in(&dir, "logged.toml");
+    let text = std::fs::read_to_string("config/eval.toml").expect("config/eval.toml");
+    std::fs::write(
+        &settings,
+        text.replace("motion = \"human-like\"", "motion = \"logged\""),
+    )
+    .expect("write");
+    let (code, _, stderr) = eval(&domain, &out, "full", &["--settings", path_str(&settings)]);
+    assert_ne!(code, 0);
+    assert!(stderr.contains("protocol.motion_log"), "{stderr}");
+}

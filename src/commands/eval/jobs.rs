@@ -12,7 +12,7 @@ use anyhow::Context;
 use serde::{Deserialize, Serialize};
 
 use super::flight::{FlightMetrics, Part};
-use super::settings::EvalSettings;
+use super::settings::{EvalSettings, Protocol};
 use crate::onboard_config::OnboardConfig;
 
 /// A scene of the evaluation: generated from the scene seed, or a real map with a path
@@ -39,18 +39,24 @@ impl SceneRef {
         matches!(self, SceneRef::Map(_))
     }
 
-    pub fn plan(&self, scene_seed: u64, human_like: bool) -> FlightPlan {
+    /// What `protocol` flies in this scene.
+    pub fn plan(&self, protocol: &Protocol) -> FlightPlan {
+        let seed = protocol.scene_seed;
         match self {
-            SceneRef::Generated(kind) => FlightPlan {
-                scene: Some(kind.name().to_string()),
-                seed: scene_seed,
-                human_like,
-                ..FlightPlan::default()
-            },
+            SceneRef::Generated(kind) => {
+                let (human_like, log) = protocol.scene_motion();
+                FlightPlan {
+                    scene: Some(kind.name().to_string()),
+                    motion: log.map(Path::to_path_buf),
+                    seed,
+                    human_like,
+                    ..FlightPlan::default()
+                }
+            }
             SceneRef::Map(path) => FlightPlan {
                 map: Some(path.clone()),
-                seed: scene_seed,
-                human_like,
+                seed,
+                human_like: protocol.maps_human_like(),
                 ..FlightPlan::default()
             },
         }
@@ -59,17 +65,14 @@ impl SceneRef {
     /// The scene and trajectory that `protocol` flies.
     pub fn load(
         &self,
-        protocol: &super::settings::Protocol,
+        protocol: &Protocol,
     ) -> anyhow::Result<(
         std::sync::Arc<aeos_sim::scene::Scene>,
         aeos_sim::motion::Trajectory,
     )> {
-        self.plan(
-            protocol.scene_seed,
-            protocol.motion == super::settings::Motion::HumanLike,
-        )
-        .load()
-        .with_context(|| format!("scene {} (seed {})", self.name(), protocol.scene_seed))
+        self.plan(protocol)
+            .load()
+            .with_context(|| format!("scene {} (seed {})", self.name(), protocol.scene_seed))
     }
 
     /// What the flight depends on: the kind, or the map file's SHA-1.
@@ -297,6 +300,7 @@ pub fn plan(
     scene_seconds: &dyn Fn(&SceneRef) -> anyhow::Result<(f64, f64)>,
 ) -> anyhow::Result<Vec<Job>> {
     let mut jobs = Vec::new();
+    let motion = settings.protocol.motion_identity()?;
     for sensor_name in &selection.sensors {
         let sensor = aeos_types::SensorModel::preset(sensor_name)
             .with_context(|| format!("sensor {sensor_name:?}"))?;
@@ -330,9 +334,9 @@ pub fn plan(
                         };
                         let seconds = selection.seconds.map_or(seconds, |s| s.min(seconds));
                         let description = format!(
-                            "{binary}\n{variant:?}\n{identity} scene seed {} motion {:?}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}{weights}",
+                            "{binary}\n{variant:?}\n{identity} scene seed {} motion {}\n{part:?} train fraction {:?} seconds {:?}\n{:?}\n{config:?}{weights}",
                             settings.protocol.scene_seed,
-                            settings.protocol.motion,
+                            motion,
                             settings.protocol.train_fraction,
                             selection.seconds,
                             settings.divergence,

@@ -80,6 +80,11 @@ pub struct EvalArgs {
     /// road tunnel, mpc, the Mid-360, whole flights); writes realism.md.
     #[arg(long)]
     pub realism_effect: bool,
+    /// Fly each generated scene's path at the speed over time of this logged flight (TUM:
+    /// t x y z qx qy qz qw), e.g. a real UAV's in ../shared/data/trajectories/ctu_*.txt,
+    /// instead of the settings' motion (`protocol.motion = "logged"`, `motion_log`).
+    #[arg(long)]
+    pub motion: Option<PathBuf>,
     /// Where eval.md, eval.json, the cache and the flights go.
     #[arg(long, default_value = "out/eval")]
     pub out: PathBuf,
@@ -89,7 +94,7 @@ pub struct EvalArgs {
 const NEED_WEIGHTS: [Policy; 2] = [Policy::NnOnly, Policy::Aeos];
 
 pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
-    let settings = if args.settings.exists() {
+    let mut settings = if args.settings.exists() {
         EvalSettings::load(&args.settings)?
     } else {
         anyhow::bail!(
@@ -97,13 +102,14 @@ pub fn run(args: EvalArgs) -> anyhow::Result<ExitCode> {
             args.settings.display()
         );
     };
+    if let Some(log) = &args.motion {
+        settings.protocol.motion = settings::Motion::Logged;
+        settings.protocol.motion_log = Some(log.clone());
+        settings.validate().context("--motion")?;
+    }
     let (onboard, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let selection = select(&args, &settings, &onboard)?;
-    let scenes = SceneCache::load(
-        &selection.scenes,
-        settings.protocol.scene_seed,
-        settings.protocol.motion == settings::Motion::HumanLike,
-    )?;
+    let scenes = SceneCache::load(&selection.scenes, &settings.protocol)?;
     let binary = jobs::code_version()?;
     let train_fraction = settings.protocol.train_fraction;
     let seconds_of = |scene: &SceneRef| -> anyhow::Result<(f64, f64)> {
@@ -428,14 +434,10 @@ struct SceneCache {
 }
 
 impl SceneCache {
-    fn load(refs: &[SceneRef], scene_seed: u64, human_like: bool) -> anyhow::Result<Self> {
+    fn load(refs: &[SceneRef], protocol: &settings::Protocol) -> anyhow::Result<Self> {
         let mut scenes = HashMap::new();
         for scene in refs {
-            let loaded = scene
-                .plan(scene_seed, human_like)
-                .load()
-                .with_context(|| format!("scene {} (seed {scene_seed})", scene.name()))?;
-            scenes.insert(scene.name(), loaded);
+            scenes.insert(scene.name(), scene.load(protocol)?);
         }
         Ok(Self { scenes })
     }

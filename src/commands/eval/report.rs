@@ -54,11 +54,12 @@ fn markdown(flights: &[CachedFlight], context: &RunContext<'_>) -> String {
     let _ = writeln!(md, "# Evaluation\n");
     let _ = writeln!(
         md,
-        "Settings: `{}`; scene seed {}; noise seeds {}; training part the first {:.0} % of each trajectory by length.{}\n",
+        "Settings: `{}`; scene seed {}; noise seeds {}; training part the first {:.0} % of each trajectory by length; motion: {}.{}\n",
         context.settings_path.display(),
         p.scene_seed,
         seeds.join(", "),
         p.train_fraction * 100.0,
+        p.motion_description(),
         if context.quick {
             " **Quick run: the first 20 s of each part only.**"
         } else {

@@ -32,6 +32,10 @@ pub struct Protocol {
     pub initial_rotor_speed: f64,
     /// How each scene's path is flown (default human-like).
     pub motion: Motion,
+    /// The logged flight (TUM: t x y z qx qy qz qw) whose speed over time `motion =
+    /// "logged"` flies along each generated scene's path, for example a real UAV's in
+    /// `../shared/data/trajectories/ctu_*.txt` (default none).
+    pub motion_log: Option<std::path::PathBuf>,
     pub scenes: Vec<String>,
     /// Real maps flown along paths planned through them, reported in a table of their own.
     pub real_maps: Vec<std::path::PathBuf>,
@@ -47,6 +51,7 @@ impl Default for Protocol {
             train_fraction: 0.4,
             initial_rotor_speed: 8.0,
             motion: Motion::HumanLike,
+            motion_log: None,
             scenes: Vec::new(),
             real_maps: Vec::new(),
             policies: super::tables::COLUMNS.map(String::from).to_vec(),
@@ -63,6 +68,54 @@ pub enum Motion {
     Cruise,
     /// As a pilot flies: speed changes, hovers, looking around (`aeos_sim::motion::human_like`).
     HumanLike,
+    /// At the speed over time of `motion_log`, the nose on the path; a flight ends where
+    /// the log or the path does. Real maps have no such path and are flown human-like.
+    Logged,
+}
+
+impl Protocol {
+    /// Whether a generated scene is flown human-like, and the log whose speed it is flown
+    /// at instead.
+    pub fn scene_motion(&self) -> (bool, Option<&Path>) {
+        match self.motion {
+            Motion::Cruise => (false, None),
+            Motion::HumanLike => (true, None),
+            Motion::Logged => (false, self.motion_log.as_deref()),
+        }
+    }
+
+    /// Real maps are flown human-like unless the protocol cruises.
+    pub fn maps_human_like(&self) -> bool {
+        self.motion != Motion::Cruise
+    }
+
+    /// What the flights' motion depends on, for the cache key: the mode, and for a log the
+    /// SHA-1 of its contents.
+    pub fn motion_identity(&self) -> anyhow::Result<String> {
+        match (&self.motion, &self.motion_log) {
+            (Motion::Logged, Some(log)) => {
+                let bytes = std::fs::read(log).with_context(|| {
+                    format!("protocol.motion_log: cannot read {}", log.display())
+                })?;
+                Ok(format!("Logged {}", sha1_smol::Sha1::from(bytes).digest()))
+            }
+            (motion, _) => Ok(format!("{motion:?}")),
+        }
+    }
+
+    /// The motion as the report states it.
+    pub fn motion_description(&self) -> String {
+        match (&self.motion, &self.motion_log) {
+            (Motion::Cruise, _) => "cruise: one speed, the nose on the path".into(),
+            (Motion::HumanLike, _) => {
+                "human-like: a new speed every 6-15 s, hovers, the nose looking around".into()
+            }
+            (Motion::Logged, log) => format!(
+                "the speed over time of the logged flight {}, the nose on the path (real maps: human-like)",
+                log.as_deref().map_or("(none)".into(), |l| l.display().to_string())
+            ),
+        }
+    }
 }
 
 /// When a flight counts as diverged: its estimate, aligned at the first pose, is at some
@@ -109,6 +162,21 @@ impl EvalSettings {
         }
         if p.noise_seeds.is_empty() {
             anyhow::bail!("protocol.noise_seeds: give at least one seed");
+        }
+        match (p.motion, &p.motion_log) {
+            (Motion::Logged, None) => anyhow::bail!(
+                "protocol.motion = \"logged\" needs protocol.motion_log, the TUM file of the flight to follow"
+            ),
+            (Motion::Logged, Some(log)) if !log.is_file() => anyhow::bail!(
+                "protocol.motion_log: {} is not a file",
+                log.display()
+            ),
+            (Motion::Cruise | Motion::HumanLike, Some(log)) => anyhow::bail!(
+                "protocol.motion_log ({}) is set but protocol.motion is {:?}: set motion = \"logged\" to fly it",
+                log.display(),
+                p.motion
+            ),
+            _ => {}
         }
         if !(p.initial_rotor_speed.is_finite()) {
             anyhow::bail!(
