@@ -108,7 +108,7 @@ impl Protocol {
         match (&self.motion, &self.motion_log) {
             (Motion::Cruise, _) => "cruise: one speed, the nose on the path".into(),
             (Motion::HumanLike, _) => {
-                "human-like: a new speed every 6-15 s, hovers, the nose looking around".into()
+                "human-like (`PilotStyle::default()`): speed changes, hovers, the nose looking around".into()
             }
             (Motion::Logged, log) => format!(
                 "the speed over time of the logged flight {}, the nose on the path (real maps: human-like)",
