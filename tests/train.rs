@@ -5,8 +5,9 @@
 use std::path::Path;
 use std::process::Command;
 
-/// The smoke run's settings: three updates of 15 steps on the road tunnel.
-const RUN: [&str; 13] = [
+/// The smoke run's settings: three updates of 15 steps on the road tunnel, judged on 4 s
+/// of its held-out part before the first update, after the second and at the end.
+const RUN: [&str; 17] = [
     "train",
     "--scenes",
     "road-tunnel",
@@ -20,6 +21,10 @@ const RUN: [&str; 13] = [
     "4",
     "--checkpoint-every",
     "1",
+    "--heldout-every",
+    "2",
+    "--heldout-s",
+    "4",
 ];
 
 fn train(out: &Path, extra: &[&str]) {
@@ -65,6 +70,26 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
     }
     let straight_rows = rows(&straight);
     assert_eq!(straight_rows.len(), 4, "a header and three updates");
+    let judged = std::fs::read_to_string(straight.join("heldout.csv")).expect("heldout.csv");
+    let updates: Vec<&str> = judged
+        .lines()
+        .skip(1)
+        .filter_map(|l| l.split(',').next())
+        .collect();
+    assert_eq!(
+        updates,
+        ["0", "2", "3"],
+        "judged at 0, every 2 and at the end:\n{judged}"
+    );
+    for line in judged.lines().skip(1) {
+        let ape: f64 = line
+            .split(',')
+            .nth(3)
+            .expect("ape_m")
+            .parse()
+            .expect("a number");
+        assert!(ape.is_finite() && ape > 0.0 && ape < 1.0, "{line}");
+    }
 
     let split = root.path().join("split");
     train(&split, &["--max-updates", "1"]);
@@ -78,6 +103,11 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
         .expect("aeos train --resume runs");
     assert!(status.success());
     assert_eq!(rows(&split), straight_rows, "the same updates");
+    assert_eq!(
+        std::fs::read_to_string(split.join("heldout.csv")).expect("heldout.csv"),
+        judged,
+        "the same judgements"
+    );
     assert_eq!(
         std::fs::read(split.join("policy.ncm")).expect("weights"),
         std::fs::read(straight.join("policy.ncm")).expect("weights"),
@@ -123,4 +153,66 @@ fn a_stopped_and_resumed_run_ends_where_an_uninterrupted_one_does() {
         .status()
         .expect("aeos train --resume runs");
     assert!(again.success(), "the earlier checkpoint resumes");
+}
+
+#[test]
+fn reference_policies_are_flown_over_the_same_windows_and_compared() {
+    let root = tempfile::tempdir().expect("tempdir");
+    let out = root.path().join("probe");
+    let status = Command::new(env!("CARGO_BIN_EXE_aeos"))
+        .args([
+            "train",
+            "--scenes",
+            "road-tunnel",
+            "--episode-s",
+            "4",
+            "--reward-of",
+            "fixed-slow,fixed-fast",
+            "--episodes",
+            "2",
+            "--out",
+        ])
+        .arg(&out)
+        .env("RUST_LOG", "warn")
+        .status()
+        .expect("aeos train --reward-of runs");
+    assert!(status.success());
+    let table = std::fs::read_to_string(out.join("reward-of.md")).expect("reward-of.md");
+    assert!(table.contains("| road-tunnel | fixed-slow |"), "{table}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("reward-of.json")).expect("json"))
+            .expect("valid JSON");
+    let speed = |k: usize| -> f64 {
+        let episodes = json[k]["episodes"].as_array().expect("episodes");
+        assert_eq!(episodes.len(), 2);
+        episodes
+            .iter()
+            .map(|e| e["mean_abs_action"].as_f64().expect("speed"))
+            .sum::<f64>()
+            / 2.0
+    };
+    assert_eq!(json[0]["policy"], "fixed-slow");
+    assert!(
+        speed(0) < 2.5 && speed(1) > 7.0,
+        "each flew its own speed: {} and {} rad/s",
+        speed(0),
+        speed(1)
+    );
+    assert!(!out.join("checkpoint.bin").exists(), "nothing trained");
+
+    let unknown = Command::new(env!("CARGO_BIN_EXE_aeos"))
+        .args([
+            "train",
+            "--scenes",
+            "road-tunnel",
+            "--reward-of",
+            "fast",
+            "--out",
+        ])
+        .arg(root.path().join("unknown"))
+        .output()
+        .expect("aeos train runs");
+    assert!(!unknown.status.success());
+    let stderr = String::from_utf8_lossy(&unknown.stderr);
+    assert!(stderr.contains("--reward-of \"fast\""), "{stderr}");
 }

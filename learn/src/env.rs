@@ -57,6 +57,8 @@ struct Catch {
     odometry: Option<Odometry>,
     rotor_angle: f64,
     scan_done: bool,
+    /// |estimate - truth| at the last period's end, m.
+    position_error_m: Option<f64>,
 }
 
 impl Recorder for Catch {
@@ -72,6 +74,10 @@ impl Recorder for Catch {
             Produced::GroundTruth(t) => {
                 if let Some(o) = &self.odometry {
                     self.reward.add_pose(o, t.position, self.window_s);
+                    let squared: f64 = (0..3)
+                        .map(|i| (o.position[i] - t.position[i]).powi(2))
+                        .sum();
+                    self.position_error_m = Some(squared.sqrt());
                 }
             }
             _ => {}
@@ -92,6 +98,8 @@ pub struct TrainingEnv {
     episode_end_ns: u64,
     warmup_end_ns: u64,
     last_command: Option<f64>,
+    /// The command the closed loop's own controller gave in the last period.
+    own_command: Option<f64>,
     warm_start: Option<Vec<f64>>,
     steps: u64,
 }
@@ -132,6 +140,7 @@ impl TrainingEnv {
             episode_end_ns: 0,
             warmup_end_ns: 0,
             last_command: None,
+            own_command: None,
             warm_start: None,
             steps: 0,
         })
@@ -159,10 +168,12 @@ impl TrainingEnv {
         self.closed_loop.reset(Start::FromTruth { at_ns })?;
         self.catch.reward.clear();
         self.catch.odometry = None;
+        self.catch.position_error_m = None;
         let start = self.closed_loop.time_ns();
         self.episode_end_ns = start + (self.windows.episode_s * 1e9) as u64;
         self.warmup_end_ns = start + (self.controller.warmup_s * 1e9) as u64;
         self.last_command = None;
+        self.own_command = None;
         self.warm_start = None;
         loop {
             let fallback = self.controller.fast_speed;
@@ -185,7 +196,7 @@ impl TrainingEnv {
     /// solution for the observation it acted on: the next solve warm-starts from it.
     pub fn step(&mut self, action: f64, solution: &[f64]) -> Result<EnvStep, EnvError> {
         self.steps += 1;
-        self.warm_start = Some(solution.to_vec());
+        self.warm_start = (!solution.is_empty()).then(|| solution.to_vec());
         let mut step = self.fly(Some(action))?;
         while !step.done && step.observation.is_none() {
             let more = self.fly(Some(action))?;
@@ -202,9 +213,33 @@ impl TrainingEnv {
         Ok(step)
     }
 
+    /// One step as [`TrainingEnv::step`], the action the command of the closed loop's own
+    /// controller (its configured policy) instead of a learner's: the reward of a
+    /// reference policy over the same windows.
+    pub fn step_with_own_policy(&mut self) -> Result<EnvStep, EnvError> {
+        let action = self
+            .own_command
+            .or(self.last_command)
+            .unwrap_or(self.controller.fast_speed);
+        self.step(action, &[])
+    }
+
+    /// The speed applied in the last period, rad/s.
+    pub fn last_command(&self) -> Option<f64> {
+        self.last_command
+    }
+
+    /// |estimate - truth| of the position at the last period's end, m.
+    pub fn position_error_m(&self) -> Option<f64> {
+        self.catch.position_error_m
+    }
+
     fn fly(&mut self, command: Option<f64>) -> Result<EnvStep, EnvError> {
         self.catch.scan_done = false;
         let out = self.closed_loop.step(command, &NoClock, &mut self.catch)?;
+        if let Some(own) = out.as_ref().and_then(|o| o.command) {
+            self.own_command = Some(own);
+        }
         if command.is_some() {
             self.last_command = command;
         }

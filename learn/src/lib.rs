@@ -10,7 +10,8 @@
 //! - [`Adam`]: the optimiser, with global gradient-norm clipping.
 //! - [`ppo`]: generalised advantage estimation and the clipped-objective update.
 //! - [`env`]: the closed loop as an environment, with the [`reward`]; [`rollout`] runs
-//!   several in parallel.
+//!   several in parallel; [`heldout`] flies the policy's mean over a fixed window to
+//!   judge it while it trains.
 //!
 //! Everything here is plain f64 arithmetic over the controller crate: no training framework
 //! enters the onboard binary.
@@ -20,6 +21,7 @@
 mod adam;
 pub mod checkpoint;
 pub mod env;
+pub mod heldout;
 mod minibatch;
 mod mlp;
 mod policy;

@@ -9,6 +9,10 @@ use aeos_pipeline::{ActiveChainConfig, ClosedLoop, ClosedLoopConfig, Start};
 use aeos_sim::{FlightPlan, SimConfig};
 
 fn env(seed: u64) -> TrainingEnv {
+    env_flying(seed, Policy::Mpc)
+}
+
+fn env_flying(seed: u64, policy: Policy) -> TrainingEnv {
     let plan = FlightPlan {
         scene: Some("road-tunnel".to_string()),
         seed: 1,
@@ -27,7 +31,7 @@ fn env(seed: u64) -> TrainingEnv {
             uncertainty: aeos_uncertainty::UncertaintyConfig::default(),
             fov: aeos_uncertainty::SensorFov::of(&sim.sensor),
             controller: ControllerConfig {
-                policy: Policy::Mpc,
+                policy,
                 ..ControllerConfig::default()
             },
         }),
@@ -163,4 +167,68 @@ fn a_rollouts_log_probabilities_are_the_learners() {
             t.log_prob
         );
     }
+}
+
+#[test]
+fn a_reference_policy_flies_its_own_commands_after_the_warm_up() {
+    let mut env = env_flying(5, Policy::FixedSlow);
+    let slow = ControllerConfig::default().slow_speed;
+    env.reset().expect("reset");
+    assert_eq!(
+        env.last_command(),
+        Some(ControllerConfig::default().fast_speed),
+        "the warm-up flies the fallback speed"
+    );
+    let mut steps = 0;
+    loop {
+        let step = env.step_with_own_policy().expect("step");
+        steps += 1;
+        if step.done {
+            break;
+        }
+        assert!(steps < 100, "a 4 s episode did not end in 100 steps");
+    }
+    assert_eq!(env.last_command(), Some(slow), "fixed-slow's own speed");
+    let error = env
+        .position_error_m()
+        .expect("an error at the episode's end");
+    assert!(
+        error.is_finite() && error < 0.5,
+        "a 4 s window from the truth: {error} m"
+    );
+}
+
+#[test]
+fn the_held_out_judgement_flies_the_policys_mean_and_repeats() {
+    use aeos_controller::{MpcConfig, NeuralCostMap};
+    use aeos_learn::heldout::fly_mean;
+    use aeos_learn::{GaussianMpcPolicy, Mlp};
+    let policy = GaussianMpcPolicy::new(
+        Mlp::from_cost_map(&NeuralCostMap::seeded(3)),
+        aeos_controller::OutputMapping::default(),
+        0.0,
+        MpcConfig::default(),
+    )
+    .expect("policy");
+    let weights = policy.network.params().to_vec();
+    let flights: Vec<_> = (0..2)
+        .map(|_| {
+            let mut env = env(9);
+            fly_mean(&mut policy.clone(), &mut env).expect("judged")
+        })
+        .collect();
+    let f = flights[0];
+    assert_eq!(flights[0], flights[1], "the same window, the same flight");
+    assert!(f.steps >= 20, "{} steps of a 4 s window", f.steps);
+    assert!(
+        f.ape_m.is_finite() && f.ape_m > 0.0 && f.ape_m < 0.5,
+        "APE {} m over 4 s from the truth",
+        f.ape_m
+    );
+    assert!(f.end_error_m.is_finite() && f.mean_abs_action <= 8.0);
+    assert_eq!(
+        policy.network.params(),
+        &weights[..],
+        "the weights untouched"
+    );
 }

@@ -1,6 +1,6 @@
-//! `learning_curve.png`: four panels against environment steps, from `train.csv`: the
-//! reward per step and its two terms, the policy's mean |action| and sigma, the critic's
-//! loss, and the update's approximate KL. Each update's value is drawn faint, and over it
+//! `learning_curve.png`: six panels against environment steps, from `train.csv` and
+//! `heldout.csv`: the reward per step and its two terms, the held-out APE, the policy's
+//! mean |action| and sigma, its entropy, the critic's loss, and the update's approximate KL. Each update's value is drawn faint, and over it
 //! the mean of the last [`SMOOTHING`] updates: the updates take the scenes in turn, so the
 //! raw values jump with the scene.
 
@@ -14,9 +14,6 @@ use crate::plots::{axis, draw_png, ticks, titled};
 /// Updates in the trailing mean: a multiple of the usual cycles through the scenes (1, 2,
 /// 3, 4 or 6 updates).
 const SMOOTHING: usize = 12;
-
-/// A panel's axis label and its series: (column, legend, colour).
-type Panel<'a> = (&'a str, &'a [(usize, &'a str, RGBColor)]);
 
 /// Columns of `train.csv` by name, as f64 (empty cells are NaN).
 fn columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
@@ -48,7 +45,15 @@ fn columns(path: &Path, names: &[&str]) -> anyhow::Result<Vec<Vec<f64>>> {
     Ok(out)
 }
 
-pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
+struct Series {
+    points: Vec<(f64, f64)>,
+    name: &'static str,
+    colour: RGBColor,
+    /// Faint per update with a bold trailing mean; else bold with a dot at each point.
+    per_update: bool,
+}
+
+pub fn draw(csv: &Path, heldout_csv: &Path, png: &Path) -> anyhow::Result<()> {
     let names = [
         "env_steps",
         "mean_reward",
@@ -58,42 +63,74 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
         "sigma",
         "value_loss",
         "approx_kl",
+        "entropy",
     ];
     let c = columns(csv, &names)?;
     anyhow::ensure!(!c[0].is_empty(), "{}: no updates yet", csv.display());
     let steps_max = c[0].iter().copied().fold(1.0, f64::max);
-    let panels: [Panel; 4] = [
+    let column = |k: usize, name: &'static str, colour: RGBColor| Series {
+        points: c[0]
+            .iter()
+            .zip(&c[k])
+            .filter(|(_, v)| v.is_finite())
+            .map(|(&s, &v)| (s, v))
+            .collect(),
+        name,
+        colour,
+        per_update: true,
+    };
+    let heldout = super::heldout::mean_ape_by_update(heldout_csv)?;
+    let panels: Vec<(&str, Vec<Series>)> = vec![
         (
             "reward per step",
-            &[
-                (1, "total", RGBColor(20, 20, 20)),
-                (2, "exploration", RGBColor(31, 119, 180)),
-                (3, "odometry", RGBColor(214, 39, 40)),
+            vec![
+                column(1, "total", RGBColor(20, 20, 20)),
+                column(2, "exploration", RGBColor(31, 119, 180)),
+                column(3, "odometry", RGBColor(214, 39, 40)),
             ],
+        ),
+        (
+            "held-out APE [m]",
+            vec![Series {
+                points: heldout,
+                name: "mean over the scenes",
+                colour: RGBColor(140, 86, 75),
+                per_update: false,
+            }],
         ),
         (
             "rotor command [rad/s]",
-            &[
-                (4, "mean |action|", RGBColor(23, 190, 207)),
-                (5, "sigma", RGBColor(44, 160, 44)),
+            vec![
+                column(4, "mean |action|", RGBColor(23, 190, 207)),
+                column(5, "sigma", RGBColor(44, 160, 44)),
             ],
         ),
-        ("critic loss", &[(6, "value loss", RGBColor(148, 103, 189))]),
-        ("approximate KL", &[(7, "KL", RGBColor(255, 127, 14))]),
+        (
+            "policy entropy [nats]",
+            vec![column(8, "entropy", RGBColor(227, 119, 194))],
+        ),
+        (
+            "critic loss",
+            vec![column(6, "value loss", RGBColor(148, 103, 189))],
+        ),
+        (
+            "approximate KL",
+            vec![column(7, "KL", RGBColor(255, 127, 14))],
+        ),
     ];
-    draw_png(png, (1400, 900), |root| {
+    draw_png(png, (1400, 1250), |root| {
         let rest = titled(
             root,
             "Training of the cost map (PPO through the MPC)",
             &format!(
-                "faint: each update; bold: mean of the last {SMOOTHING} updates; against environment steps (0.1 s control periods)"
+                "faint: each update; bold: mean of the last {SMOOTHING} updates; held-out APE: the policy's mean flown every few updates; against environment steps (0.1 s control periods)"
             ),
         )?;
-        let areas = rest.split_evenly((2, 2));
+        let areas = rest.split_evenly((3, 2));
         for (area, (label, series)) in areas.iter().zip(panels) {
             let values = series
                 .iter()
-                .flat_map(|&(k, _, _)| c[k].iter().copied())
+                .flat_map(|s| s.points.iter().map(|p| p.1))
                 .filter(|v| v.is_finite());
             let (lo, hi) = values.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
                 (lo.min(v), hi.max(v))
@@ -113,23 +150,29 @@ pub fn draw(csv: &Path, png: &Path) -> anyhow::Result<()> {
                 .label_style(ticks())
                 .axis_desc_style(axis())
                 .draw()?;
-            for &(k, name, colour) in series {
-                let raw = || {
-                    c[0].iter()
-                        .zip(&c[k])
-                        .filter(|(_, v)| v.is_finite())
-                        .map(|(&s, &v)| (s, v))
-                };
-                chart.draw_series(LineSeries::new(raw(), colour.mix(0.3).stroke_width(1)))?;
-                chart
-                    .draw_series(LineSeries::new(
-                        trailing_mean(&raw().collect::<Vec<_>>()),
+            for s in series {
+                let colour = s.colour;
+                let bold = if s.per_update {
+                    chart.draw_series(LineSeries::new(
+                        s.points.iter().copied(),
+                        colour.mix(0.3).stroke_width(1),
+                    ))?;
+                    chart.draw_series(LineSeries::new(
+                        trailing_mean(&s.points),
                         colour.stroke_width(3),
                     ))?
-                    .label(name)
-                    .legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
-                    });
+                } else {
+                    chart.draw_series(
+                        s.points.iter().map(|&p| Circle::new(p, 4, colour.filled())),
+                    )?;
+                    chart.draw_series(LineSeries::new(
+                        s.points.iter().copied(),
+                        colour.stroke_width(3),
+                    ))?
+                };
+                bold.label(s.name).legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(3))
+                });
             }
             chart
                 .configure_series_labels()

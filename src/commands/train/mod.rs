@@ -10,7 +10,9 @@
 //! the weights.
 
 mod curve;
+mod heldout;
 mod record;
+mod reward_of;
 mod run_args;
 
 use std::path::PathBuf;
@@ -80,6 +82,23 @@ pub struct TrainArgs {
     /// Passes over an update's samples (fewer when the KL stop ends an update early).
     #[arg(long, default_value_t = PpoConfig::default().epochs)]
     pub epochs: usize,
+    /// Judge the policy every this many updates (and before the first): its mean command
+    /// flies the first --heldout-s of each training scene's held-out part, and the APE goes
+    /// into heldout.csv and the learning curve. 0: never.
+    #[arg(long, default_value_t = 25)]
+    pub heldout_every: u64,
+    /// Seconds of each held-out part the judgement flies.
+    #[arg(long, default_value_t = 60.0)]
+    pub heldout_s: f64,
+    /// Fly these reference policies (fixed-slow, fixed-fast, random, mpc, nn-only, aeos)
+    /// over the same episode windows as the learner, write reward-of.md (the reward each
+    /// gets, and the odometry error at each window's end) into --out, and stop: whether the
+    /// reward tells the policies apart, before a run is spent on it.
+    #[arg(long, value_delimiter = ',')]
+    pub reward_of: Vec<String>,
+    /// Episodes per scene and policy for --reward-of.
+    #[arg(long, default_value_t = 4)]
+    pub episodes: usize,
     #[arg(long, default_value = "out/train")]
     pub out: PathBuf,
 }
@@ -123,6 +142,22 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
     let sensor = aeos_types::SensorModel::preset(&args.sensor)
         .with_context(|| format!("--sensor {:?}", args.sensor))?;
     let scenes = scene_refs(&args.scenes)?;
+    if !args.reward_of.is_empty() {
+        if args.resume.is_some() {
+            anyhow::bail!("--reward-of flies reference policies; it does not resume a run");
+        }
+        let policies = reward_of::parse_policies(&args.reward_of)?;
+        let probe = reward_of::Probe {
+            onboard: &onboard,
+            settings: &settings,
+            sensor: &sensor,
+            episode_s: args.episode_s,
+            seed: args.seed,
+            episodes: args.episodes,
+        };
+        reward_of::run(&probe, &scenes, &policies, &out)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     if args.envs == 0 || args.steps_per_update == 0 {
         anyhow::bail!("--envs and --steps-per-update must be at least 1");
     }
@@ -153,18 +188,46 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         settings.realism,
     );
 
+    if !(args.heldout_s.is_finite() && args.heldout_s > 0.0) {
+        anyhow::bail!("--heldout-s must be positive (got {})", args.heldout_s);
+    }
     let mut actors = Vec::new();
+    let mut judge = heldout::HeldOutJudge {
+        envs: Vec::new(),
+        every: args.heldout_every,
+    };
     for (index, scene_ref) in scenes.iter().enumerate() {
         let (scene, trajectory) = scene_ref.load(&settings.protocol)?;
+        if args.heldout_every > 0 {
+            judge.envs.push((
+                scene.name.clone(),
+                actor(
+                    &onboard,
+                    &settings,
+                    &sensor,
+                    Arc::clone(&scene),
+                    trajectory.clone(),
+                    Windows::HeldOut {
+                        seconds: args.heldout_s,
+                    },
+                    args.seed,
+                    index as u64,
+                    Policy::Mpc,
+                )?,
+            ));
+        }
         actors.push(actor(
             &onboard,
             &settings,
             &sensor,
             scene,
             trajectory,
-            args.episode_s,
+            Windows::Training {
+                episode_s: args.episode_s,
+            },
             args.seed,
             index as u64,
+            Policy::Mpc,
         )?);
     }
     let mut network = NeuralCostMap::seeded(args.seed);
@@ -191,6 +254,7 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         env_steps: 0,
     };
     let checkpoint_path = out.join("checkpoint.bin");
+    let heldout_csv = out.join("heldout.csv");
     if args.resume.is_some() {
         let checkpoint = Checkpoint::load(&checkpoint_path).map_err(|e| {
             let previous = aeos_learn::checkpoint::previous_path(&checkpoint_path);
@@ -209,6 +273,11 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
             .restore(&checkpoint, &run_description)
             .with_context(|| format!("--resume from {}", checkpoint_path.display()))?;
         record::truncate_csv(&out.join("train.csv"), trainer.updates)?;
+        if heldout_csv.exists() {
+            record::truncate_csv(&heldout_csv, trainer.updates)?;
+        } else {
+            heldout::start_csv(&heldout_csv)?;
+        }
         if !kept_before {
             // A run from before args.json: its flags are now checked against the checkpoint.
             run_args::RunArgs::of(&args).save(&out)?;
@@ -223,6 +292,7 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         std::fs::write(out.join("run.txt"), &run_description)?;
         run_args::RunArgs::of(&args).save(&out)?;
         record::start_csv(&out.join("train.csv"))?;
+        heldout::start_csv(&heldout_csv)?;
     }
 
     let bar = ProgressBar::new(args.steps);
@@ -233,6 +303,13 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         .progress_chars("=> "),
     );
     bar.set_position(trainer.env_steps);
+    if args.max_updates != Some(0)
+        && !trainer.done()
+        && judge.due(trainer.updates)
+        && heldout::last_update(&heldout_csv)? != Some(trainer.updates)
+    {
+        judge.record(&trainer, &heldout_csv, &bar)?;
+    }
     let run_started = std::time::Instant::now();
     let steps_at_start = trainer.env_steps;
     let updates_at_start = trainer.updates;
@@ -243,6 +320,9 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         let steps_per_s = (trainer.env_steps - steps_at_start) as f64
             / run_started.elapsed().as_secs_f64().max(1e-9);
         record::append_csv(&out.join("train.csv"), &row, wall, steps_per_s)?;
+        if judge.due(trainer.updates) || (trainer.done() && judge.every > 0) {
+            judge.record(&trainer, &heldout_csv, &bar)?;
+        }
         bar.set_position(trainer.env_steps);
         bar.set_message(format!(
             "{steps_per_s:.0} steps/s, reward {:.3}, KL {:.4}, sigma {:.2}",
@@ -259,7 +339,11 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
                 .checkpoint(&run_description)
                 .save(&checkpoint_path)?;
             record::write_weights(&out, &trainer, &run_description)?;
-            if let Err(e) = curve::draw(&out.join("train.csv"), &out.join("learning_curve.png")) {
+            if let Err(e) = curve::draw(
+                &out.join("train.csv"),
+                &heldout_csv,
+                &out.join("learning_curve.png"),
+            ) {
                 bar.suspend(|| tracing::warn!("learning_curve.png not drawn: {e:#}"));
             }
         }
@@ -272,7 +356,11 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         // A finished run resumed, or --max-updates 0: the weights and the curve again, from
         // the checkpoint and the CSV.
         record::write_weights(&out, &trainer, &run_description)?;
-        curve::draw(&out.join("train.csv"), &out.join("learning_curve.png"))?;
+        curve::draw(
+            &out.join("train.csv"),
+            &heldout_csv,
+            &out.join("learning_curve.png"),
+        )?;
     }
     println!(
         "{} updates, {} environment steps; wrote {}",
@@ -315,6 +403,15 @@ fn start_near_the_mpc(network: &mut Mlp) {
     }
 }
 
+/// Which windows an environment flies.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum Windows {
+    /// Episodes of `episode_s` drawn from the training part.
+    Training { episode_s: f64 },
+    /// Always the first `seconds` of the held-out part, on noise seeds of their own.
+    HeldOut { seconds: f64 },
+}
+
 #[allow(clippy::too_many_arguments)]
 fn actor(
     onboard: &OnboardConfig,
@@ -322,33 +419,54 @@ fn actor(
     sensor: &aeos_types::SensorModel,
     scene: Arc<aeos_sim::scene::Scene>,
     trajectory: aeos_sim::motion::Trajectory,
-    episode_s: f64,
+    windows: Windows,
     seed: u64,
     index: u64,
+    policy: Policy,
 ) -> anyhow::Result<Actor> {
     let name = scene.name.clone();
     let mut config = crate::commands::fly::closed_loop_config(
         onboard,
         sensor.clone(),
-        Policy::Mpc,
+        policy,
         settings.protocol.initial_rotor_speed,
     )?;
     config.sim.realism = settings.realism.clone();
-    // Training noise seeds, apart from the evaluation's.
-    config.sim.seed = 1000 + 97 * seed + index;
     let start = trajectory.start_ns();
     let train_end = time_at_length_fraction(&trajectory, settings.protocol.train_fraction);
-    let train_s = (train_end - start) as f64 * 1e-9;
-    let episode_s = episode_s.min(train_s);
-    if episode_s < onboard.controller.warmup_s + 2.0 {
-        anyhow::bail!(
-            "scene {name}: its training part ({train_s:.1} s) is too short for an episode"
-        );
-    }
-    let windows = EpisodeWindows {
-        first_start_ns: start,
-        last_start_ns: train_end - (episode_s * 1e9) as u64,
-        episode_s,
+    let shortest = onboard.controller.warmup_s + 2.0;
+    let windows = match windows {
+        Windows::Training { episode_s } => {
+            // Training noise seeds, apart from the evaluation's.
+            config.sim.seed = 1000 + 97 * seed + index;
+            let train_s = (train_end - start) as f64 * 1e-9;
+            let episode_s = episode_s.min(train_s);
+            if episode_s < shortest {
+                anyhow::bail!(
+                    "scene {name}: its training part ({train_s:.1} s) is too short for an episode"
+                );
+            }
+            EpisodeWindows {
+                first_start_ns: start,
+                last_start_ns: train_end - (episode_s * 1e9) as u64,
+                episode_s,
+            }
+        }
+        Windows::HeldOut { seconds } => {
+            config.sim.seed = 2000 + 97 * seed + index;
+            let held_out_s = trajectory.end_ns().saturating_sub(train_end) as f64 * 1e-9;
+            let episode_s = seconds.min(held_out_s);
+            if episode_s < shortest {
+                anyhow::bail!(
+                    "scene {name}: its held-out part ({held_out_s:.1} s) is too short to judge the policy on"
+                );
+            }
+            EpisodeWindows {
+                first_start_ns: train_end,
+                last_start_ns: train_end,
+                episode_s,
+            }
+        }
     };
     let closed_loop = ClosedLoop::new(scene, trajectory, config)?;
     let env = TrainingEnv::new(

@@ -23,6 +23,19 @@ pub struct RunArgs {
     config: Option<PathBuf>,
     learning_rate: f64,
     epochs: usize,
+    #[serde(default = "default_heldout_every")]
+    heldout_every: u64,
+    #[serde(default = "default_heldout_s")]
+    heldout_s: f64,
+}
+
+/// A run kept before the held-out judgement was: it gets the defaults.
+fn default_heldout_every() -> u64 {
+    25
+}
+
+fn default_heldout_s() -> f64 {
+    60.0
 }
 
 impl RunArgs {
@@ -39,6 +52,8 @@ impl RunArgs {
             config: a.config.clone(),
             learning_rate: a.learning_rate,
             epochs: a.epochs,
+            heldout_every: a.heldout_every,
+            heldout_s: a.heldout_s,
         }
     }
 
@@ -54,6 +69,8 @@ impl RunArgs {
         a.config = self.config;
         a.learning_rate = self.learning_rate;
         a.epochs = self.epochs;
+        a.heldout_every = self.heldout_every;
+        a.heldout_s = self.heldout_s;
     }
 
     /// The run's settings, or None for a run started before they were kept.
