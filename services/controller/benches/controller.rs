@@ -1,12 +1,13 @@
-//! Controller benchmark, single-threaded: the cost-map network (f32 reference and compact
+//! Controller benchmark, single-threaded: the int8 dot-product kernels side by side on the
+//! cost map's two int8 layers, the cost-map network (f32 reference and compact
 //! int8), the MPC solve alone (warm-started, closed loop), and the whole controller step
 //! with the aeos policy; p50/p99/max in microseconds.
 //!
 //! Run: `cargo bench -p aeos-controller --bench controller`
 
 use aeos_controller::{
-    Controller, ControllerConfig, ControllerInputs, LearnedCost, MpcConfig, MpcProblem, MpcSolver,
-    NetworkInput, NeuralCostMap, SplitMix64, UncertaintyCost, UncertaintyScale,
+    Controller, ControllerConfig, ControllerInputs, DotKernel, LearnedCost, MpcConfig, MpcProblem,
+    MpcSolver, NetworkInput, NeuralCostMap, SplitMix64, UncertaintyCost, UncertaintyScale,
 };
 use aeos_testkit::Percentiles;
 use aeos_types::{MotorCommand, Odometry, Panorama, UncertaintyProfile};
@@ -62,6 +63,8 @@ fn main() {
         compact.size_bytes(),
         aeos_controller::weights::file_len()
     );
+
+    kernels_side_by_side(&mut rng);
 
     let inputs: Vec<NetworkInput> = (0..16).map(|_| random_input(&mut rng)).collect();
     for (name, compact_path) in [("mlp f32", false), ("mlp compact int8", true)] {
@@ -143,6 +146,38 @@ fn main() {
             whole_step(controller, &mut rng, "controller step (aeos, shipped)");
         }
         Err(e) => println!("controller step (aeos, shipped): not run, {e}"),
+    }
+}
+
+/// Layer 1 (3200 depth inputs x 256) and layer 2 (256 x 256) of the compact network with
+/// every kernel this CPU has, the kernels taking turns run by run.
+fn kernels_side_by_side(rng: &mut SplitMix64) {
+    let block = aeos_controller::DOT_ROW_BLOCK;
+    let shapes = [(aeos_controller::DEPTH_INPUTS, 256usize), (256, 256)];
+    let layers: Vec<(Vec<u8>, Vec<i8>)> = shapes
+        .iter()
+        .map(|&(n, rows)| {
+            let x = (0..n).map(|_| rng.next_u64() as u8).collect();
+            let w = (0..n * rows).map(|_| rng.next_u64() as i8).collect();
+            (x, w)
+        })
+        .collect();
+    let lengths: Vec<usize> = shapes.iter().map(|s| s.0).collect();
+    let kernels: Vec<DotKernel> = DotKernel::usable(aeos_isa::Isa::detect(), &lengths).collect();
+    let mut us = vec![Vec::with_capacity(5 * NETWORK_RUNS); kernels.len()];
+    for _ in 0..5 * NETWORK_RUNS {
+        for (k, kernel) in kernels.iter().enumerate() {
+            let t = Instant::now();
+            for (x, w) in &layers {
+                for rows in w.chunks_exact(block * x.len()) {
+                    black_box(kernel.dot_rows(black_box(x), rows));
+                }
+            }
+            us[k].push(t.elapsed().as_secs_f64() * 1e6);
+        }
+    }
+    for (kernel, us) in kernels.iter().zip(us) {
+        report(&format!("int8 layers 1+2, {kernel:?}"), us);
     }
 }
 

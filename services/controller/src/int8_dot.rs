@@ -55,19 +55,26 @@ impl DotKernel {
 
     /// The fastest kernel `isa` allows for rows of every length in `lengths`.
     pub fn for_isa(isa: Isa, lengths: &[usize]) -> DotKernel {
+        Self::usable(isa, lengths)
+            .next()
+            .unwrap_or(DotKernel::SCALAR)
+    }
+
+    /// Every kernel `isa` allows for rows of every length in `lengths`, fastest first, the
+    /// scalar one last: for benches and tests that compare them.
+    pub fn usable(isa: Isa, lengths: &[usize]) -> impl Iterator<Item = DotKernel> + '_ {
         let candidates: &[KernelKind] = match isa.level() {
-            Level::Baseline => &[],
+            Level::Baseline => &[KernelKind::Scalar],
             #[cfg(target_arch = "x86_64")]
-            Level::Avx2Fma | Level::Avx512 => &[KernelKind::Avx2],
+            Level::Avx2Fma | Level::Avx512 => &[KernelKind::Avx2, KernelKind::Scalar],
             #[cfg(target_arch = "x86_64")]
-            Level::Avx512Vnni => &[KernelKind::Avx512Vnni, KernelKind::Avx2],
+            Level::Avx512Vnni => &[KernelKind::Avx512Vnni, KernelKind::Avx2, KernelKind::Scalar],
         };
-        let kind = candidates
+        candidates
             .iter()
             .copied()
-            .find(|k| lengths.iter().all(|n| n % k.length_multiple() == 0))
-            .unwrap_or(KernelKind::Scalar);
-        DotKernel { kind }
+            .filter(move |k| lengths.iter().all(|n| n % k.length_multiple() == 0))
+            .map(|kind| DotKernel { kind })
     }
 
     /// `out[r] = sum_i x[i] * rows[r * n + i]` for r < 8, n = x.len(), a length the kernel
@@ -164,6 +171,14 @@ mod tests {
             assert_eq!(DotKernel::for_isa(isa, &[64, 24]).kind, KernelKind::Scalar);
             let kernel = DotKernel::for_isa(isa, &[64, 128]);
             assert_eq!(kernel.kind.length_multiple() > 1, isa != Isa::baseline());
+            for lengths in [&[48usize, 16][..], &[3200, 256]] {
+                let usable: Vec<DotKernel> = DotKernel::usable(isa, lengths).collect();
+                assert_eq!(usable.first(), Some(&DotKernel::for_isa(isa, lengths)));
+                assert_eq!(usable.last(), Some(&DotKernel::SCALAR));
+                for k in usable {
+                    assert!(lengths.iter().all(|n| n % k.kind.length_multiple() == 0));
+                }
+            }
         }
     }
 
@@ -173,17 +188,21 @@ mod tests {
         for n in [64usize, 256, 3200] {
             let x: Vec<u8> = (0..n).map(|_| rng.next_u64() as u8).collect();
             let mut rows: Vec<i8> = (0..ROW_BLOCK * n).map(|_| rng.next_u64() as i8).collect();
-            // Extremes: 255 * -128 everywhere in row 0.
+            // Extremes: 255 * -128 everywhere in row 0, 255 * 127 in row 1.
             for v in &mut rows[..n] {
                 *v = -128;
+            }
+            for v in &mut rows[n..2 * n] {
+                *v = 127;
             }
             let mut x_max = x.clone();
             x_max.iter_mut().for_each(|v| *v = 255);
             for input in [&x, &x_max] {
                 let want = DotKernel::SCALAR.dot_rows(input, &rows);
                 for isa in Isa::all_available() {
-                    let kernel = DotKernel::for_isa(isa, &[n]);
-                    assert_eq!(kernel.dot_rows(input, &rows), want, "{kernel:?} n = {n}");
+                    for kernel in DotKernel::usable(isa, &[n]) {
+                        assert_eq!(kernel.dot_rows(input, &rows), want, "{kernel:?} n = {n}");
+                    }
                 }
             }
         }

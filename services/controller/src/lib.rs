@@ -41,7 +41,7 @@ pub use features::{
     STATE_INPUTS, VELOCITY_SCALE_M_S,
 };
 pub use implicit::{implicit_gradient, ImplicitError, ImplicitGradient};
-pub use int8_dot::DotKernel;
+pub use int8_dot::{DotKernel, ROW_BLOCK as DOT_ROW_BLOCK};
 pub use mlp::{DenseLayer, NeuralCostMap, HIDDEN, LAYER_SHAPES, OUTPUTS};
 pub use mpc::{MpcConfig, MpcProblem, MpcSolver, SolveReport, MAX_HORIZON};
 pub use objective::Objective;
