@@ -11,7 +11,12 @@
 
 use std::collections::{HashSet, VecDeque};
 
+use aeos_lio::voxel_map::FxBuildHasher;
 use aeos_types::{Odometry, RegisteredScan};
+
+/// Voxel keys with the LIO's hasher: std's SipHash took about 5 % of a training step, and
+/// these keys come from the simulator, not from an adversary.
+type VoxelSet = HashSet<[i32; 3], FxBuildHasher>;
 
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct RewardConfig {
@@ -43,8 +48,8 @@ impl Default for RewardConfig {
 /// One episode's memory: the voxels seen and the recent poses.
 #[derive(Debug, Clone, Default)]
 pub struct RewardState {
-    seen: HashSet<[i32; 3]>,
-    in_scan: HashSet<[i32; 3]>,
+    seen: VoxelSet,
+    in_scan: VoxelSet,
     /// (time ns, estimated position, true position), oldest first.
     poses: VecDeque<(u64, [f64; 3], [f64; 3])>,
     new_fraction: Option<f64>,
