@@ -48,6 +48,27 @@ impl WakeLatencyState {
     }
 }
 
+/// Whether idle cores must be polled to hold what the kernel was asked: the one decision
+/// behind [`CpuWakeLatency::request`] and [`CpuWakeLatency::probe`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Polling {
+    /// The kernel holds the request itself, or it was not made.
+    NotNeeded,
+    /// 0 us on a kernel that halts idle CPUs anyway, but the stages are not on SCHED_FIFO.
+    NeedsRealtimeStages,
+    Poll,
+}
+
+fn polling(kernel: WakeLatencyState, always_halts: bool, stages_realtime: bool) -> Polling {
+    if kernel != WakeLatencyState::Held(0) || !always_halts {
+        Polling::NotNeeded
+    } else if stages_realtime {
+        Polling::Poll
+    } else {
+        Polling::NeedsRealtimeStages
+    }
+}
+
 /// The request, held until dropped.
 #[derive(Debug)]
 pub struct CpuWakeLatency {
@@ -67,47 +88,42 @@ impl CpuWakeLatency {
     /// rose to 9.4-12.5 ms from 6.9-8.7 ms on SCHED_FIFO, 8 scenes, docs/results/latency.md).
     pub fn request(max_us: i64, stages_realtime: bool) -> Self {
         let mut request = Self::request_from_kernel(max_us);
-        if request.state != WakeLatencyState::Held(0) || !kernel_always_halts() {
-            return request;
-        }
-        if !stages_realtime {
-            tracing::warn!(
-                "the kernel has no cpuidle driver, so idle cores halt whatever \
-                 {PM_QOS_CPU_LATENCY} asks; they are polled only while the stages run on \
-                 SCHED_FIFO ([supervisor] realtime_priority > 0, where permitted)"
-            );
-            request.state = WakeLatencyState::Halting;
-            return request;
-        }
-        match crate::affinity::allowed_cpus() {
-            Ok(cpus) => {
-                let pollers = IdlePollers::start(&cpus);
-                tracing::info!(
-                    "no cpuidle driver: idle cores {:?} polled on SCHED_IDLE while the \
-                     pipeline runs (threads {:?})",
-                    pollers.cpus(),
-                    pollers.thread_ids()
+        match polling(request.state, kernel_always_halts(), stages_realtime) {
+            Polling::NotNeeded => {}
+            Polling::NeedsRealtimeStages => {
+                tracing::warn!(
+                    "the kernel has no cpuidle driver, so idle cores halt whatever \
+                     {PM_QOS_CPU_LATENCY} asks; they are polled only while the stages run on \
+                     SCHED_FIFO ([supervisor] realtime_priority > 0, where permitted)"
                 );
-                request.state = WakeLatencyState::Polled(pollers.cpus().len());
-                request._pollers = Some(pollers);
+                request.state = WakeLatencyState::Halting;
             }
-            Err(e) => tracing::warn!("idle CPUs not polled: {e:#}"),
+            Polling::Poll => match crate::affinity::allowed_cpus() {
+                Ok(cpus) => {
+                    let pollers = IdlePollers::start(&cpus);
+                    tracing::info!(
+                        "no cpuidle driver: idle cores {:?} polled on SCHED_IDLE while the \
+                         pipeline runs (threads {:?})",
+                        pollers.cpus(),
+                        pollers.thread_ids()
+                    );
+                    request.state = WakeLatencyState::Polled(pollers.cpus().len());
+                    request._pollers = Some(pollers);
+                }
+                Err(e) => tracing::warn!("idle CPUs not polled: {e:#}"),
+            },
         }
         request
     }
 
     /// What [`request`](Self::request) would hold here, without holding it.
     pub fn probe(max_us: i64, stages_realtime: bool) -> WakeLatencyState {
-        match Self::request_from_kernel(max_us).state {
-            WakeLatencyState::Held(0) if kernel_always_halts() => {
-                if !stages_realtime {
-                    return WakeLatencyState::Halting;
-                }
-                crate::affinity::allowed_cpus().map_or(WakeLatencyState::Held(0), |cpus| {
-                    WakeLatencyState::Polled(cpus.len())
-                })
-            }
-            state => state,
+        let state = Self::request_from_kernel(max_us).state;
+        match polling(state, kernel_always_halts(), stages_realtime) {
+            Polling::NotNeeded => state,
+            Polling::NeedsRealtimeStages => WakeLatencyState::Halting,
+            Polling::Poll => crate::affinity::allowed_cpus()
+                .map_or(state, |cpus| WakeLatencyState::Polled(cpus.len())),
         }
     }
 
@@ -160,6 +176,23 @@ impl CpuWakeLatency {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn polling_is_decided_by_the_kernel_s_answer_its_idle_driver_and_the_stages_priority() {
+        use WakeLatencyState::*;
+        for state in [Held(5), Off, Refused] {
+            for (halts, realtime) in [(false, false), (true, false), (true, true)] {
+                assert_eq!(
+                    polling(state, halts, realtime),
+                    Polling::NotNeeded,
+                    "{state:?}"
+                );
+            }
+        }
+        assert_eq!(polling(Held(0), false, true), Polling::NotNeeded);
+        assert_eq!(polling(Held(0), true, false), Polling::NeedsRealtimeStages);
+        assert_eq!(polling(Held(0), true, true), Polling::Poll);
+    }
 
     /// Pollers only for stages on SCHED_FIFO, and only where the kernel would halt anyway.
     #[test]
