@@ -450,6 +450,12 @@ impl SceneCache {
     }
 }
 
+/// Threads each flight worker's pool gets: its share of the cores, at least one.
+fn worker_threads(workers: usize) -> usize {
+    let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+    (cores / workers.max(1)).max(1)
+}
+
 /// Flies `pending` on `workers` threads; each finished flight is cached at once, so that an
 /// interrupted run keeps it. Returns the flights flown and the failures, each named.
 fn fly_all(
@@ -483,35 +489,53 @@ fn fly_all(
             flight_s / started.elapsed().as_secs_f64().max(1e-3)
         )
     };
+    let workers = workers.min(pending.len());
+    let threads_per_worker = worker_threads(workers);
+    let work = || loop {
+        let k = next.fetch_add(1, Ordering::Relaxed);
+        let Some(job) = pending.get(k) else { break };
+        let result = fly_one(job, scenes, settings, out, timing, &|s| {
+            bar.inc((s * 10.0).round() as u64);
+        });
+        finished.fetch_add(1, Ordering::Relaxed);
+        bar.set_message(message());
+        match result {
+            Ok(entry) => {
+                if let Ok(mut f) = flown.lock() {
+                    f.push(entry);
+                }
+            }
+            Err(e) => {
+                let what = format!(
+                    "{} {} {} {} seed {}: {e:#}",
+                    job.sensor,
+                    job.part.name(),
+                    job.scene.name(),
+                    job.policy,
+                    job.noise_seed
+                );
+                bar.suspend(|| tracing::error!("{what}"));
+                if let Ok(mut f) = failures.lock() {
+                    f.push(what);
+                }
+            }
+        }
+    };
     std::thread::scope(|scope| {
-        for _ in 0..workers.min(pending.len()) {
-            scope.spawn(|| loop {
-                let k = next.fetch_add(1, Ordering::Relaxed);
-                let Some(job) = pending.get(k) else { break };
-                let result = fly_one(job, scenes, settings, out, timing, &|s| {
-                    bar.inc((s * 10.0).round() as u64);
-                });
-                finished.fetch_add(1, Ordering::Relaxed);
-                bar.set_message(message());
-                match result {
-                    Ok(entry) => {
-                        if let Ok(mut f) = flown.lock() {
-                            f.push(entry);
-                        }
-                    }
+        for _ in 0..workers {
+            scope.spawn(|| {
+                // The LIO's rayon::join from a thread outside any pool hands each half to
+                // the global pool and waits; with a worker per core that is a wake-up per
+                // split and no parallelism to gain. A pool of the worker's own share of
+                // the cores runs the halves where the flight runs.
+                match rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads_per_worker)
+                    .build()
+                {
+                    Ok(pool) => pool.install(work),
                     Err(e) => {
-                        let what = format!(
-                            "{} {} {} {} seed {}: {e:#}",
-                            job.sensor,
-                            job.part.name(),
-                            job.scene.name(),
-                            job.policy,
-                            job.noise_seed
-                        );
-                        bar.suspend(|| tracing::error!("{what}"));
-                        if let Ok(mut f) = failures.lock() {
-                            f.push(what);
-                        }
+                        bar.suspend(|| tracing::warn!("a flight worker's thread pool: {e}"));
+                        work()
                     }
                 }
             });
