@@ -140,7 +140,7 @@ pub fn draw(csv: &Path, heldout_csv: &Path, png: &Path) -> anyhow::Result<()> {
             let mut chart = ChartBuilder::on(area)
                 .margin(16)
                 .x_label_area_size(44)
-                .y_label_area_size(70)
+                .y_label_area_size(90)
                 .build_cartesian_2d(0.0..steps_max, (lo - pad)..(hi + pad))?;
             chart
                 .configure_mesh()
