@@ -8,7 +8,7 @@ mod realism_effect;
 mod report;
 mod rotor_figure;
 pub(crate) mod settings;
-mod tables;
+pub(crate) mod tables;
 mod timing;
 
 use std::collections::HashMap;

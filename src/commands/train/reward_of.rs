@@ -176,19 +176,10 @@ fn fly_pair(
     })
 }
 
-fn mean_sd(values: impl Iterator<Item = f64>) -> (f64, f64, usize) {
-    let v: Vec<f64> = values.collect();
-    let n = v.len();
-    if n == 0 {
-        return (f64::NAN, f64::NAN, 0);
-    }
-    let mean = v.iter().sum::<f64>() / n as f64;
-    let var = if n > 1 {
-        v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64
-    } else {
-        0.0
-    };
-    (mean, var.sqrt(), n)
+/// The evaluation's mean and sample sd, NaN for no values (printed as such).
+fn mean_sd(values: impl Iterator<Item = f64>) -> (f64, f64) {
+    let values: Vec<f64> = values.collect();
+    crate::commands::eval::tables::mean_sd(&values).unwrap_or((f64::NAN, f64::NAN))
 }
 
 /// Spearman's rank correlation over the pairs (ties get their mean rank).
@@ -240,12 +231,12 @@ fn table(results: &[PolicyRewards], probe: &Probe<'_>) -> String {
         "| scene | policy | reward | exploration | odometry | RTE 2 s, m | end error, m | mean abs speed, rad/s |\n|---|---|---:|---:|---:|---:|---:|---:|"
     );
     for r in results {
-        let (reward, reward_sd, _) = mean_sd(r.episodes.iter().map(|e| e.reward));
-        let (exp, exp_sd, _) = mean_sd(r.episodes.iter().map(|e| e.exploration));
-        let (odo, odo_sd, _) = mean_sd(r.episodes.iter().map(|e| e.odometry));
-        let (rte, rte_sd, _) = mean_sd(r.episodes.iter().filter_map(|e| e.rte_m));
-        let (end, end_sd, _) = mean_sd(r.episodes.iter().filter_map(|e| e.end_error_m));
-        let (speed, _, _) = mean_sd(r.episodes.iter().map(|e| e.mean_abs_action));
+        let (reward, reward_sd) = mean_sd(r.episodes.iter().map(|e| e.reward));
+        let (exp, exp_sd) = mean_sd(r.episodes.iter().map(|e| e.exploration));
+        let (odo, odo_sd) = mean_sd(r.episodes.iter().map(|e| e.odometry));
+        let (rte, rte_sd) = mean_sd(r.episodes.iter().filter_map(|e| e.rte_m));
+        let (end, end_sd) = mean_sd(r.episodes.iter().filter_map(|e| e.end_error_m));
+        let (speed, _) = mean_sd(r.episodes.iter().map(|e| e.mean_abs_action));
         let _ = writeln!(
             s,
             "| {} | {} | {reward:.4} ± {reward_sd:.4} | {exp:.4} ± {exp_sd:.4} | {odo:.4} ± {odo_sd:.4} | {rte:.4} ± {rte_sd:.4} | {end:.3} ± {end_sd:.3} | {speed:.2} |",
