@@ -83,7 +83,8 @@ impl<T: Message> Outbox<T> for BusOutbox<'_, T> {
 /// A stage's inputs on the bus.
 pub trait InputTopics: Topics {
     type Subscribers;
-    fn subscribe(bus: &Bus) -> Result<Self::Subscribers, BusError>;
+    /// The first `waking` inputs can wake a waiter; the rest are side inputs, only read.
+    fn subscribe(bus: &Bus, waking: usize) -> Result<Self::Subscribers, BusError>;
     /// Wakes `waiter` on the first `count` inputs.
     fn attach<'a>(
         waiter: &'a Waiter,
@@ -119,8 +120,12 @@ macro_rules! bus_topics {
         impl<$($t: Message),+> InputTopics for ($($t,)+) {
             type Subscribers = ($(Subscriber<$t>,)+);
 
-            fn subscribe(bus: &Bus) -> Result<Self::Subscribers, BusError> {
-                Ok(($(bus.subscriber::<$t>()?,)+))
+            fn subscribe(bus: &Bus, waking: usize) -> Result<Self::Subscribers, BusError> {
+                Ok(($(if $i < waking {
+                    bus.subscriber::<$t>()?
+                } else {
+                    bus.side_subscriber::<$t>()?
+                },)+))
             }
 
             fn attach<'a>(

@@ -19,7 +19,7 @@ where
     S::Inputs: InputTopics,
     S::Outputs: OutputTopics,
 {
-    let inputs = S::Inputs::subscribe(bus)?;
+    let inputs = S::Inputs::subscribe(bus, S::WAKING_INPUTS)?;
     let mut outputs = S::Outputs::publishers(bus)?;
     let mut errors = ErrorLog::default();
     let waiter = bus.waiter()?;

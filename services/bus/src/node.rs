@@ -83,7 +83,17 @@ impl Bus {
         if self.copies::<T>() {
             return Subscriber::create_copy(&self.config.domain);
         }
-        Subscriber::create(self.open_pubsub::<T>()?, self.open_event(T::TOPIC)?)
+        Subscriber::create(self.open_pubsub::<T>()?, Some(self.open_event(T::TOPIC)?))
+    }
+
+    /// A subscriber that is read and never waited on (a stage's side input): it takes no
+    /// wake-ups, so a [`Waiter`] cannot attach it.
+    pub fn side_subscriber<T: Message>(&self) -> Result<Subscriber<T>, BusError> {
+        #[cfg(feature = "copy-transport")]
+        if self.copies::<T>() {
+            return Subscriber::create_copy(&self.config.domain);
+        }
+        Subscriber::create(self.open_pubsub::<T>()?, None)
     }
 
     pub fn waiter(&self) -> Result<Waiter, BusError> {

@@ -34,7 +34,8 @@ pub struct Subscriber<T: Message> {
 enum Port<T: Message> {
     ZeroCopy {
         port: iceoryx2::port::subscriber::Subscriber<ipc::Service, T, ()>,
-        listener: Listener<ipc::Service>,
+        /// `None` for a side input, which is read but never waited on.
+        listener: Option<Listener<ipc::Service>>,
         service: PubSubFactory<T>,
     },
     #[cfg(feature = "copy-transport")]
@@ -49,9 +50,12 @@ pub(crate) enum WaitSource<'a> {
 }
 
 impl<T: Message> Subscriber<T> {
+    /// With `events`, a listener of the topic's wake-ups, to wait on; without, a side input:
+    /// the publishers' wake-ups do not reach it, so none pile up for it to consume (one
+    /// system call each: 40 encoder wake-ups a scan cost the controller 85 us).
     pub(crate) fn create(
         service: PubSubFactory<T>,
-        events: EventFactory,
+        events: Option<EventFactory>,
     ) -> Result<Self, BusError> {
         let port = service
             .subscriber_builder()
@@ -59,9 +63,13 @@ impl<T: Message> Subscriber<T> {
             .create()
             .map_err(|e| port_error::<T>("subscriber", e))?;
         let listener = events
-            .listener_builder()
-            .create()
-            .map_err(|e| port_error::<T>("listener", e))?;
+            .map(|events| {
+                events
+                    .listener_builder()
+                    .create()
+                    .map_err(|e| port_error::<T>("listener", e))
+            })
+            .transpose()?;
         Ok(Self::with_port(Port::ZeroCopy {
             port,
             listener,
@@ -128,11 +136,15 @@ impl<T: Message> Subscriber<T> {
     /// copy transport the data itself is the wake-up: nothing to consume).
     pub fn clear_wakeups(&self) {
         match &self.port {
-            Port::ZeroCopy { listener, .. } => {
+            Port::ZeroCopy {
+                listener: Some(listener),
+                ..
+            } => {
                 if let Err(e) = listener.try_wait(|_| {}) {
                     tracing::warn!("topic {}: cannot read wake-up events: {e:?}", T::TOPIC);
                 }
             }
+            Port::ZeroCopy { listener: None, .. } => {}
             #[cfg(feature = "copy-transport")]
             Port::Copy(_) => {}
         }
@@ -177,11 +189,12 @@ impl<T: Message> Subscriber<T> {
         }
     }
 
-    pub(crate) fn wait_source(&self) -> WaitSource<'_> {
+    /// `None` for a side input of the zero-copy transport, which has nothing to wait on.
+    pub(crate) fn wait_source(&self) -> Option<WaitSource<'_>> {
         match &self.port {
-            Port::ZeroCopy { listener, .. } => WaitSource::Listener(listener),
+            Port::ZeroCopy { listener, .. } => listener.as_ref().map(WaitSource::Listener),
             #[cfg(feature = "copy-transport")]
-            Port::Copy(sockets) => WaitSource::Link(sockets.link()),
+            Port::Copy(sockets) => Some(WaitSource::Link(sockets.link())),
         }
     }
 }

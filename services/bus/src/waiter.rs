@@ -84,7 +84,13 @@ impl Waiter {
         &'a self,
         subscriber: &'a Subscriber<T>,
     ) -> Result<Attachment<'a>, BusError> {
-        let inner = match (&self.inner, subscriber.wait_source()) {
+        let source = subscriber.wait_source().ok_or_else(|| BusError::Wait {
+            reason: format!(
+                "cannot attach {}: a side subscriber takes no wake-ups (use Bus::subscriber)",
+                T::TOPIC
+            ),
+        })?;
+        let inner = match (&self.inner, source) {
             (Inner::ZeroCopy(waitset), WaitSource::Listener(listener)) => {
                 let guard = waitset
                     .attach_notification(listener)

@@ -81,6 +81,36 @@ fn imu(seq: u64) -> RawImu {
     m
 }
 
+/// A side subscriber reads every message but takes no wake-ups: a waiter refuses it by
+/// name, and a waker's waits are not cut short by its topic.
+#[test]
+fn a_side_subscriber_reads_without_wake_ups() {
+    let domain = DomainGuard(config("side", Delivery::Realtime));
+    let bus = Bus::open(domain.0.clone(), "side_test").expect("bus");
+    let mut publisher = bus.publisher::<RawImu>().expect("publisher");
+    let side = bus.side_subscriber::<RawImu>().expect("side subscriber");
+    let waiter = bus.waiter().expect("waiter");
+    let refused = waiter
+        .attach(&side)
+        .err()
+        .expect("a side subscriber is refused");
+    assert!(refused.to_string().contains(RawImu::TOPIC), "{refused}");
+    let waking = bus.subscriber::<LidarScan>().expect("subscriber");
+    let _attached = waiter.attach(&waking).expect("attach");
+    for seq in 0..3 {
+        let mut loan = publisher.loan_zeroed().expect("loan");
+        *loan = imu(seq);
+        assert_eq!(loan.send().expect("send"), 1);
+    }
+    assert_eq!(
+        waiter.wait(Duration::from_millis(10)).expect("wait"),
+        Wake::Timeout
+    );
+    let mut seqs = Vec::new();
+    side.drain(|m| seqs.push(m.trace.seq)).expect("drain");
+    assert_eq!(seqs, [0, 1, 2]);
+}
+
 #[test]
 fn gaps_and_restarts_in_the_sequence_are_counted() {
     let domain = DomainGuard(config("gaps", Delivery::Realtime));
