@@ -24,7 +24,7 @@ impl<S: StageCore> PipelineStage for S {
     const NAME: &'static str = <S as StageCore>::NAME;
     type Inputs = <S::SideInputs as SideInputSet<S>>::WithInput;
     type Outputs = (S::Output,);
-    const WAKING_INPUTS: usize = 1;
+    const WAKING_INPUTS: usize = 1 + S::WAKING_SIDE_INPUTS;
 
     fn turn(
         &mut self,

@@ -59,6 +59,10 @@ pub trait StageCore {
     type SideInputs: SideInputSet<Self>;
     /// Why an input gave no output (logged as bad input; the stage goes on).
     type Error: std::fmt::Display;
+    /// How many of `SideInputs`, from the first, also wake the stage in a process, so that
+    /// it takes them in when they come and not at its next input, whose latency they would
+    /// otherwise add to.
+    const WAKING_SIDE_INPUTS: usize = 0;
 
     /// Writes the output for `input` into `out` (zeroed by the caller): payload, trace
     /// derived from the input, and this stage's stamp from `clock`.

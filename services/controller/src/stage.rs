@@ -1,5 +1,5 @@
 //! The controller as a pipeline stage: the newest odometry, panorama (what the network
-//! reads of it) and encoder angle as side inputs, one `control/motor` command per
+//! reads of it) and encoder angle as side inputs, the first two waking it, one `control/motor` command per
 //! `control/uncertainty` profile.
 
 use aeos_types::{
@@ -85,8 +85,11 @@ impl StageCore for ControllerStage {
     const NAME: &'static str = "controller";
     type Input = UncertaintyProfile;
     type Output = MotorCommand;
-    type SideInputs = (Encoder, Odometry, Panorama);
+    type SideInputs = (Odometry, Panorama, Encoder);
     type Error = ControllerStageError;
+    /// The odometry and the panorama come a millisecond or more before the profile made
+    /// from them; taking the panorama in at the profile cost 17 us of its latency.
+    const WAKING_SIDE_INPUTS: usize = 2;
 
     /// The command from the newest inputs; its trace follows the profile, which carries
     /// the whole chain's stamps.
