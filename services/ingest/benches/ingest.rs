@@ -5,13 +5,16 @@
 //! `push_packet` of its packets (conversion, filtering and staging of every return) and
 //! the `take_scan` that closes it (time order, rotor angle interpolated from the encoder
 //! per point), and print p50/p99/max in ms. The encoder samples covering a scan are pushed
-//! before it, outside the timing, as they arrive in flight.
+//! before it, outside the timing, as they arrive in flight. Two ingests run scan by scan
+//! in turn, one writing scans with the baseline instruction set and one with this CPU's
+//! best, and their scans are checked byte for byte.
 //!
 //! Run: `cargo bench -p aeos-ingest --bench ingest`
 
 use std::time::Instant;
 
 use aeos_ingest::{Ingest, IngestConfig};
+use aeos_isa::Isa;
 use aeos_testkit::{Percentiles, TestRng};
 use aeos_types::{Encoder, LidarPacket, LidarScan, RawEncoder, RawLidarPoint, Trace};
 use bytemuck::Zeroable;
@@ -88,24 +91,48 @@ fn encoder_at(time_ns: u64) -> RawEncoder {
 fn percentiles(name: &str, samples: &[f64]) {
     let s = Percentiles::from_ms(samples.iter().copied()).ms();
     println!(
-        "{name:<26} min {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
+        "{name:<30} min {:.3} ms  p50 {:.3} ms  p99 {:.3} ms  max {:.3} ms",
         s.min, s.p50, s.p99, s.max
     );
 }
 
+/// One ingest and its timings.
+struct Run {
+    name: String,
+    ingest: Ingest,
+    scan: Box<LidarScan>,
+    push_ms: Vec<f64>,
+    take_ms: Vec<f64>,
+    scan_ms: Vec<f64>,
+}
+
 fn main() {
     let config = IngestConfig::default();
-    let mut ingest = Ingest::new(config).expect("default config is valid");
+    // The baseline and this CPU's best instruction set, scan by scan in turn, so that the
+    // machine's drift falls on both.
+    let mut isas = vec![Isa::baseline()];
+    if Isa::detect() != Isa::baseline() {
+        isas.push(Isa::detect());
+    }
+    let mut runs: Vec<Run> = isas
+        .iter()
+        .map(|&isa| Run {
+            name: format!("{:?}", isa.level()),
+            ingest: Ingest::with_isa(config.clone(), isa).expect("default config is valid"),
+            scan: bytemuck::zeroed_box::<LidarScan>(),
+            push_ms: Vec::new(),
+            take_ms: Vec::new(),
+            scan_ms: Vec::new(),
+        })
+        .collect();
     let mut rng = TestRng::new(0x1234_5678_9abc_def1);
     let mut packets: Vec<Box<LidarPacket>> = (0..POINTS_PER_SCAN / POINTS_PER_PACKET)
         .map(|_| bytemuck::zeroed_box::<LidarPacket>())
         .collect();
-    let mut scan = bytemuck::zeroed_box::<LidarScan>();
     let mut spare = bytemuck::zeroed_box::<LidarScan>();
     let mut encoder_out = Encoder::zeroed();
     let mut next_encoder_ns = 0;
 
-    let (mut push_ms, mut take_ms, mut scan_ms) = (Vec::new(), Vec::new(), Vec::new());
     let (mut kept, mut dropped, mut checksum) = (0u64, 0u64, 0.0f64);
     let ms = |t: Instant| t.elapsed().as_secs_f64() * 1e3;
 
@@ -114,29 +141,42 @@ fn main() {
         // The encoder past the scan's end, so that the scan is ready when it closes.
         let scan_end_ns = (index as u64 + 1) * SCAN_PERIOD_NS;
         while next_encoder_ns <= scan_end_ns + ENCODER_PERIOD_NS {
-            ingest
-                .push_encoder(&encoder_at(next_encoder_ns), &mut encoder_out)
-                .expect("valid encoder sample");
+            for run in &mut runs {
+                run.ingest
+                    .push_encoder(&encoder_at(next_encoder_ns), &mut encoder_out)
+                    .expect("valid encoder sample");
+            }
             next_encoder_ns += ENCODER_PERIOD_NS;
         }
 
-        let start = Instant::now();
-        for packet in &packets {
-            ingest.push_packet(packet).expect("valid packet");
+        for run in &mut runs {
+            let start = Instant::now();
+            for packet in &packets {
+                run.ingest.push_packet(packet).expect("valid packet");
+            }
+            let pushed = Instant::now();
+            let taken = run.ingest.take_scan(&mut run.scan);
+            let take_time = ms(pushed);
+            let scan_time = ms(start);
+            assert!(
+                taken,
+                "scan {index} should be complete after its last packet"
+            );
+            assert!(!run.ingest.take_scan(&mut spare), "one scan per period");
+            run.push_ms.push((pushed - start).as_secs_f64() * 1e3);
+            run.take_ms.push(take_time);
+            run.scan_ms.push(scan_time);
         }
-        let pushed = Instant::now();
-        let taken = ingest.take_scan(&mut scan);
-        let take_time = ms(pushed);
-        let scan_time = ms(start);
-        assert!(
-            taken,
-            "scan {index} should be complete after its last packet"
-        );
-        assert!(!ingest.take_scan(&mut spare), "one scan per period");
-
-        push_ms.push((pushed - start).as_secs_f64() * 1e3);
-        take_ms.push(take_time);
-        scan_ms.push(scan_time);
+        let first = bytemuck::bytes_of(&*runs[0].scan);
+        for run in &runs[1..] {
+            assert!(
+                bytemuck::bytes_of(&*run.scan) == first,
+                "scan {index}: {} differs from {}",
+                run.name,
+                runs[0].name
+            );
+        }
+        let scan = &runs[0].scan;
         kept += u64::from(scan.len);
         dropped += u64::from(scan.dropped_nonfinite + scan.dropped_blind + scan.dropped_far);
         checksum += scan.points().iter().map(|p| f64::from(p.x)).sum::<f64>();
@@ -144,11 +184,27 @@ fn main() {
 
     println!(
         "ingest: {SCANS} scans x {POINTS_PER_SCAN} returns in packets of {POINTS_PER_PACKET} \
-         (mean {:.0} points kept and {:.0} dropped a scan, checksum {checksum:.1})",
+         (mean {:.0} points kept and {:.0} dropped a scan, checksum {checksum:.1}); every \
+         scan byte-identical on {}",
         kept as f64 / SCANS as f64,
-        dropped as f64 / SCANS as f64
+        dropped as f64 / SCANS as f64,
+        runs.iter()
+            .map(|r| r.name.as_str())
+            .collect::<Vec<_>>()
+            .join(" and ")
     );
-    percentiles("push_packet (per scan)", &push_ms);
-    percentiles("take_scan", &take_ms);
-    percentiles("whole scan", &scan_ms);
+    for run in &runs {
+        percentiles(&format!("push_packet, {}", run.name), &run.push_ms);
+        percentiles(&format!("take_scan, {}", run.name), &run.take_ms);
+        percentiles(&format!("whole scan, {}", run.name), &run.scan_ms);
+    }
+    if let [baseline, best] = &runs[..] {
+        let p50 = |v: &[f64]| Percentiles::from_ms(v.iter().copied()).ms().p50;
+        println!(
+            "take_scan p50 {} / {}: {:.2}",
+            best.name,
+            baseline.name,
+            p50(&best.take_ms) / p50(&baseline.take_ms)
+        );
+    }
 }

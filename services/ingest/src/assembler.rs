@@ -8,22 +8,25 @@
 //! in time across a scan boundary.
 
 use aeos_types::{
-    scan_flags, LidarPacket, LidarScan, Message, RawLidarPoint, ScanPoint, Stage, Trace,
-    PACKET_MAX_POINTS, SCAN_MAX_POINTS, STAGE_COUNT,
+    scan_flags, LidarPacket, LidarScan, Message, RawLidarPoint, Stage, Trace, PACKET_MAX_POINTS,
+    SCAN_MAX_POINTS, STAGE_COUNT,
 };
 
-use crate::rotor::{wrap_angle, RotorTrack};
+use aeos_isa::{Isa, Level};
+
+use crate::points_out::PointsOut;
+use crate::rotor::RotorTrack;
 use crate::{IngestConfig, IngestError};
 
 /// A point accepted into a pending scan. `arrival` makes sorting by
 /// `(offset_ns, arrival)` equal to a stable sort by time without a sort buffer.
 #[derive(Debug, Clone, Copy)]
-struct StagedPoint {
-    x: f32,
-    y: f32,
-    z: f32,
-    intensity: f32,
-    offset_ns: u32,
+pub(crate) struct StagedPoint {
+    pub x: f32,
+    pub y: f32,
+    pub z: f32,
+    pub intensity: f32,
+    pub offset_ns: u32,
     arrival: u32,
 }
 
@@ -163,11 +166,20 @@ pub struct ScanAssembler {
     /// Points that found no free buffer, reported in the next emitted scan's
     /// `dropped_overflow`.
     unstored_points: u32,
+    /// The instruction set the scan's points are written with.
+    isa: Isa,
 }
 
 impl ScanAssembler {
     /// Preallocates every buffer. `config` must be valid ([`IngestConfig::validate`]).
+    /// Points are written with the best instruction set of this CPU.
     pub fn new(config: &IngestConfig) -> Self {
+        Self::with_isa(config, Isa::detect())
+    }
+
+    /// [`new`](Self::new), writing points with `isa`; every instruction set gives the
+    /// same bits.
+    pub fn with_isa(config: &IngestConfig, isa: Isa) -> Self {
         let pool = config.max_pending_scans + 2;
         let blind = f64::from(config.blind_zone_m);
         let max_range = f64::from(config.max_range_m);
@@ -187,6 +199,7 @@ impl ScanAssembler {
             next_index: 0,
             late_points: 0,
             unstored_points: 0,
+            isa,
         }
     }
 
@@ -372,26 +385,20 @@ impl ScanAssembler {
             flags |= scan_flags::NO_ENCODER;
         }
         let mut interpolator = rotor.interpolator(max_extrapolation_ns);
-        for (written, staged) in out.points.iter_mut().zip(&scan.points) {
-            let rotor_angle =
-                match interpolator.angle_at(start_time_ns + u64::from(staged.offset_ns)) {
-                    Some(angle) => {
-                        if angle.extrapolated {
-                            flags |= scan_flags::ROTOR_EXTRAPOLATED;
-                        }
-                        wrap_angle(angle.angle)
-                    }
-                    None => 0.0,
-                };
-            *written = ScanPoint {
-                x: staged.x,
-                y: staged.y,
-                z: staged.z,
-                intensity: staged.intensity,
-                offset_ns: staged.offset_ns,
-                rotor_angle,
-            };
-        }
+        let points = PointsOut {
+            staged: &scan.points,
+            start_time_ns,
+            out: &mut out.points[..],
+        };
+        flags |= match self.isa.level() {
+            Level::Baseline => points.write(&mut interpolator),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: an `Isa` of level `Avx2Fma` or above exists only where run-time
+            // detection found AVX2 and FMA on this CPU.
+            Level::Avx2Fma | Level::Avx512 | Level::Avx512Vnni => unsafe {
+                points.write_avx2(&mut interpolator)
+            },
+        };
         if self.unstored_points > 0 {
             flags |= scan_flags::OVERFLOW;
         }
@@ -433,6 +440,52 @@ mod tests {
             .iter()
             .map(|p| p.offset_ns as f64 / MS as f64)
             .collect()
+    }
+
+    /// Scans written on every instruction set of this CPU are the baseline's, byte for
+    /// byte, with the rotor turning through several wraps either way (backwards, the
+    /// unwrapped angles are negative), points on encoder samples, and angles extrapolated
+    /// past the encoder at the end.
+    #[test]
+    fn every_instruction_set_writes_the_same_scans() {
+        use aeos_isa::Isa;
+        for rate in [8.0, -8.0] {
+            let baseline = scans_written(Isa::baseline(), rate);
+            assert!(baseline.len() >= 3, "{} scans", baseline.len());
+            for isa in Isa::all_available() {
+                assert!(
+                    scans_written(isa, rate) == baseline,
+                    "{isa:?} at {rate} rad/s"
+                );
+            }
+        }
+    }
+
+    fn scans_written(isa: aeos_isa::Isa, rate: f64) -> Vec<Vec<u8>> {
+        {
+            let mut ingest = crate::Ingest::with_isa(IngestConfig::default(), isa).expect("valid");
+            for k in 0..=40 {
+                let time_ns = k * 7 * MS;
+                push_encoder(
+                    &mut ingest,
+                    &encoder_at_angle(time_ns, rate * time_ns as f64 * 1e-9),
+                );
+            }
+            for p in 0..30 {
+                let points: Vec<_> = (0..100)
+                    .map(|i| point(1.0 + i as f32, -2.0, 0.5, (i * 97_003) as u32))
+                    .collect();
+                ingest
+                    .push_packet(&packet(p * 10 * MS, &points))
+                    .expect("valid");
+            }
+            let mut scans = take_all(&mut ingest);
+            scans.extend(finish_all(&mut ingest));
+            scans
+                .iter()
+                .map(|scan| bytemuck::bytes_of(&**scan).to_vec())
+                .collect()
+        }
     }
 
     #[test]

@@ -2,6 +2,7 @@
 //! scan assembler, and that the process shell (or the lockstep runner) feeds message by
 //! message.
 
+use aeos_isa::Isa;
 use aeos_types::{Encoder, Imu, LidarPacket, LidarScan, RawEncoder, RawImu, Trace};
 
 use crate::assembler::ScanAssembler;
@@ -27,13 +28,20 @@ pub struct Ingest {
 }
 
 impl Ingest {
-    /// Validates `config` and preallocates every buffer.
+    /// Validates `config` and preallocates every buffer. Scans are written with the best
+    /// instruction set of this CPU.
     pub fn new(config: IngestConfig) -> Result<Self, IngestError> {
+        Self::with_isa(config, Isa::detect())
+    }
+
+    /// [`new`](Self::new), writing scans with `isa`; every instruction set gives the same
+    /// bits.
+    pub fn with_isa(config: IngestConfig, isa: Isa) -> Result<Self, IngestError> {
         config.validate()?;
         Ok(Self {
             imu: ImuNormaliser::new(),
             rotor: RotorTrack::new(config.encoder_ring),
-            assembler: ScanAssembler::new(&config),
+            assembler: ScanAssembler::with_isa(&config, isa),
             config,
         })
     }

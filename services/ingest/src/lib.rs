@@ -17,6 +17,7 @@ pub mod encoder_watch;
 pub mod error;
 pub mod imu;
 pub mod ingest;
+mod points_out;
 pub mod rotor;
 pub mod stage;
 

@@ -203,10 +203,42 @@ pub struct RotorInterpolator<'a> {
 }
 
 impl RotorInterpolator<'_> {
+    /// Moves the bracket to the last sample at or before `time_ns` (which must not be
+    /// before the first sample) and returns its logical index.
+    #[inline(always)]
+    fn advance_to(&mut self, time_ns: u64) -> usize {
+        let track = self.track;
+        let mut lower = match self.lower {
+            Some(lower) if track.get(lower).time_ns <= time_ns => lower,
+            _ => track.samples_up_to(time_ns) - 1,
+        };
+        while lower + 1 < track.len() && track.get(lower + 1).time_ns <= time_ns {
+            lower += 1;
+        }
+        self.lower = Some(lower);
+        lower
+    }
+
+    /// The two samples around `time_ns` when [`angle_at`](Self::angle_at) interpolates
+    /// between them (`before.time_ns < time_ns < after.time_ns`); `None` where it holds,
+    /// extrapolates or hits a sample exactly. Moves the bracket as `angle_at` does.
+    #[inline(always)]
+    pub(crate) fn between(&mut self, time_ns: u64) -> Option<(EncoderSample, EncoderSample)> {
+        let track = self.track;
+        if track.is_empty() || time_ns <= track.get(0).time_ns {
+            return None;
+        }
+        let lower = self.advance_to(time_ns);
+        let before = track.get(lower);
+        (time_ns > before.time_ns && lower + 1 < track.len())
+            .then(|| (before, track.get(lower + 1)))
+    }
+
     /// The unwrapped angle at `time_ns`: exact at a sample, linear between the bracketing
     /// samples; before the first sample the first angle is held, after the newest it is
     /// extrapolated at the newest velocity for at most `max_extrapolation_ns` and then held
     /// (both flagged `extrapolated`). `None` without any sample.
+    #[inline(always)]
     pub fn angle_at(&mut self, time_ns: u64) -> Option<RotorAngle> {
         let track = self.track;
         if track.is_empty() {
@@ -219,15 +251,7 @@ impl RotorInterpolator<'_> {
                 extrapolated: true,
             });
         }
-        let mut lower = match self.lower {
-            Some(lower) if track.get(lower).time_ns <= time_ns => lower,
-            _ => track.samples_up_to(time_ns) - 1,
-        };
-        while lower + 1 < track.len() && track.get(lower + 1).time_ns <= time_ns {
-            lower += 1;
-        }
-        self.lower = Some(lower);
-
+        let lower = self.advance_to(time_ns);
         let before = track.get(lower);
         if time_ns == before.time_ns {
             return Some(RotorAngle {
@@ -254,6 +278,7 @@ impl RotorInterpolator<'_> {
 
 /// `angle` wrapped to `[0, 2 pi)` as `f32`: wrapped in `f64` first, and a value that rounds
 /// up to `2 pi` in `f32` becomes 0.
+#[inline(always)]
 pub fn wrap_angle(angle: f64) -> f32 {
     let wrapped = rem_tau(angle) as f32;
     // Also maps -0.0 and NaN to +0.0.
@@ -267,13 +292,14 @@ pub fn wrap_angle(angle: f64) -> f32 {
 /// `angle.rem_euclid(TAU)`, bit for bit, without the slow `fmod` for the usual
 /// non-negative angle: with the right quotient `k`, `angle - k TAU` is exactly
 /// representable (as `fmod`'s result always is), so one fused multiply-add gives it exactly.
-#[inline]
+#[inline(always)]
 fn rem_tau(angle: f64) -> f64 {
     if !(0.0..1e15).contains(&angle) {
         return angle.rem_euclid(TAU);
     }
-    // Truncation is the floor here; the quotient may still be one off at a multiple.
-    let mut k = (angle / TAU) as u64 as f64;
+    // Truncation is the floor here; the quotient may still be one off at a multiple. The
+    // quotient is below 2^48, so the signed conversion (one instruction) is exact.
+    let mut k = (angle / TAU) as i64 as f64;
     let mut r = (-k).mul_add(TAU, angle);
     if r < 0.0 {
         k -= 1.0;
