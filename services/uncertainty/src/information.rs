@@ -1,5 +1,5 @@
 //! The point-to-plane information `J J^T` of one constraint, packed as the 21 entries of
-//! the upper triangle plus a count of constraints.
+//! its upper triangle plus a count of constraints.
 //!
 //! `J = [ p x n ; n ]` is the Jacobian of the residual `n . (R p + t)` with respect to a
 //! rotation error (on the right) and a translation. The panorama gives `p` and `n` in the
@@ -7,6 +7,11 @@
 //! error is in the world frame, `J_world = diag(I, R_world_from_body) J_body`. That change
 //! of frame is orthogonal, so `tr(Lambda^-1)` is the same in both (only a prior must be
 //! brought into the body frame, see `prior`).
+//!
+//! The order of the channels ([`PACKED_INDEX`]) is the one four-lane products make with
+//! the fewest shuffles: with `m = p x n`, lanes `m_i [n_x n_y n_z m_x]` for each `i`,
+//! then `n_x [n_x n_y n_z]` and the count, `[n_y n_y n_z m_y] [n_y n_z n_z m_y]`, and
+//! `[m_y m_z] [m_z m_z]`. Each channel is its own sum, so the order changes no value.
 
 use glam::DVec3;
 use nalgebra::Matrix6;
@@ -16,24 +21,34 @@ pub const PACKED_ENTRIES: usize = 21;
 /// Packed entries plus the constraint count.
 pub const CHANNELS: usize = PACKED_ENTRIES + 1;
 /// Index of the constraint count in a packed accumulator.
-pub const COUNT: usize = PACKED_ENTRIES;
+pub const COUNT: usize = 15;
 
-/// `(row, column)` of each packed entry, row-major upper triangle.
-const PACKED_INDEX: [(usize, usize); PACKED_ENTRIES] = {
-    let mut index = [(0, 0); PACKED_ENTRIES];
-    let mut k = 0;
-    let mut i = 0;
-    while i < 6 {
-        let mut j = i;
-        while j < 6 {
-            index[k] = (i, j);
-            k += 1;
-            j += 1;
-        }
-        i += 1;
-    }
-    index
-};
+/// `(row, column)` of `J J^T` that each channel holds (`J = [m; n]`: rows 0-2 are `m`,
+/// 3-5 are `n`); `None` for the count.
+const PACKED_INDEX: [Option<(usize, usize)>; CHANNELS] = [
+    Some((0, 3)),
+    Some((0, 4)),
+    Some((0, 5)),
+    Some((0, 0)),
+    Some((1, 3)),
+    Some((1, 4)),
+    Some((1, 5)),
+    Some((0, 1)),
+    Some((2, 3)),
+    Some((2, 4)),
+    Some((2, 5)),
+    Some((0, 2)),
+    Some((3, 3)),
+    Some((3, 4)),
+    Some((3, 5)),
+    None,
+    Some((4, 4)),
+    Some((4, 5)),
+    Some((5, 5)),
+    Some((1, 1)),
+    Some((1, 2)),
+    Some((2, 2)),
+];
 
 /// `J = [ p x n ; n ]` for a point and its unit normal in the body frame.
 #[inline]
@@ -53,17 +68,17 @@ pub fn point_to_plane_jacobian(point_in_body: DVec3, normal_in_body: DVec3) -> [
 #[inline(always)]
 pub fn add_outer_product(jacobian: &[f64; 6], packed: &mut [f64; CHANNELS]) {
     // Spelled out in `PACKED_INDEX` order: a loop over the index table is not unrolled and
-    // costs half the prefix-sum build.
+    // costs half the prefix-sum build. The products are the four-lane ones of
+    // `prefix::add_constraint_avx2`, operand for operand.
     let [a, b, c, d, e, f] = *jacobian;
     #[rustfmt::skip]
     let products: [f64; CHANNELS] = [
-        a * a, a * b, a * c, a * d, a * e, a * f,
-        b * b, b * c, b * d, b * e, b * f,
-        c * c, c * d, c * e, c * f,
-        d * d, d * e, d * f,
-        e * e, e * f,
-        f * f,
-        1.0,
+        a * d, a * e, a * f, a * a,
+        b * d, b * e, b * f, b * a,
+        c * d, c * e, c * f, c * a,
+        d * d, d * e, d * f, 1.0,
+        e * e, e * f, f * f, b * b,
+        b * c, c * c,
     ];
     for k in 0..CHANNELS {
         packed[k] += products[k];
@@ -75,20 +90,22 @@ pub fn add_outer_product(jacobian: &[f64; 6], packed: &mut [f64; CHANNELS]) {
 #[inline(always)]
 pub fn add_translation_information(d: DVec3, weight: f64, packed: &mut [f64; CHANNELS]) {
     let w = d * weight;
-    packed[15] += w.x * d.x;
-    packed[16] += w.x * d.y;
-    packed[17] += w.x * d.z;
-    packed[18] += w.y * d.y;
-    packed[19] += w.y * d.z;
-    packed[20] += w.z * d.z;
+    packed[12] += w.x * d.x;
+    packed[13] += w.x * d.y;
+    packed[14] += w.x * d.z;
+    packed[16] += w.y * d.y;
+    packed[17] += w.y * d.z;
+    packed[18] += w.z * d.z;
 }
 
 /// The symmetric matrix of a packed accumulator (the count is dropped).
 pub fn unpack(packed: &[f64; CHANNELS]) -> Matrix6<f64> {
     let mut matrix = Matrix6::zeros();
-    for (k, &(i, j)) in PACKED_INDEX.iter().enumerate() {
-        matrix[(i, j)] = packed[k];
-        matrix[(j, i)] = packed[k];
+    for (k, entry) in PACKED_INDEX.iter().enumerate() {
+        if let Some((i, j)) = *entry {
+            matrix[(i, j)] = packed[k];
+            matrix[(j, i)] = packed[k];
+        }
     }
     matrix
 }
@@ -103,9 +120,22 @@ mod tests {
         let jacobian = [2.0, 3.0, 5.0, 7.0, 11.0, 13.0];
         let mut packed = [0.0; CHANNELS];
         add_outer_product(&jacobian, &mut packed);
-        for (k, &(i, j)) in PACKED_INDEX.iter().enumerate() {
-            assert_eq!(packed[k], jacobian[i] * jacobian[j], "entry {k} ({i}, {j})");
+        let mut seen = [[false; 6]; 6];
+        for (k, entry) in PACKED_INDEX.iter().enumerate() {
+            match *entry {
+                Some((i, j)) => {
+                    assert!(i <= j && !seen[i][j], "entry {k} ({i}, {j}) twice or below");
+                    seen[i][j] = true;
+                    assert_eq!(packed[k], jacobian[i] * jacobian[j], "entry {k} ({i}, {j})");
+                }
+                None => assert_eq!(k, COUNT),
+            }
         }
+        assert_eq!(packed[COUNT], 1.0);
+        assert_eq!(
+            seen.iter().flatten().filter(|&&s| s).count(),
+            PACKED_ENTRIES
+        );
     }
 
     #[test]

@@ -30,24 +30,59 @@ pub fn classify_pixel(
     min_range: f64,
     max_range: f64,
 ) -> PixelSample {
+    match check_pixel(range, normal, min_range, max_range) {
+        PixelCheck::Usable {
+            range,
+            normal,
+            length_squared,
+        } => PixelSample::Constraint {
+            point_in_body: direction_in_body * range,
+            normal_in_body: normal * length_squared.sqrt().recip(),
+        },
+        PixelCheck::Skipped(sample) => sample,
+    }
+}
+
+/// A pixel's class before its normal is made unit.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum PixelCheck {
+    /// A constraint: its range, its normal as stored and that normal's squared length.
+    Usable {
+        range: f64,
+        normal: DVec3,
+        length_squared: f64,
+    },
+    /// Not a constraint ([`PixelSample::Constraint`] never).
+    Skipped(PixelSample),
+}
+
+/// The checks of [`classify_pixel`], without the point and the unit normal.
+#[inline(always)]
+pub(crate) fn check_pixel(
+    range: f32,
+    normal: [f32; 3],
+    min_range: f64,
+    max_range: f64,
+) -> PixelCheck {
     if range == 0.0 {
-        return PixelSample::Empty;
+        return PixelCheck::Skipped(PixelSample::Empty);
     }
     let normal = DVec3::new(normal[0] as f64, normal[1] as f64, normal[2] as f64);
     if !(range.is_finite() && range > 0.0 && normal.is_finite()) {
-        return PixelSample::Invalid;
+        return PixelCheck::Skipped(PixelSample::Invalid);
     }
     let range = range as f64;
     if !(range >= min_range && range <= max_range) {
-        return PixelSample::OutOfRange;
+        return PixelCheck::Skipped(PixelSample::OutOfRange);
     }
     let length_squared = normal.length_squared();
     if length_squared == 0.0 {
-        return PixelSample::WithoutNormal;
+        return PixelCheck::Skipped(PixelSample::WithoutNormal);
     }
-    PixelSample::Constraint {
-        point_in_body: direction_in_body * range,
-        normal_in_body: normal * length_squared.sqrt().recip(),
+    PixelCheck::Usable {
+        range,
+        normal,
+        length_squared,
     }
 }
 

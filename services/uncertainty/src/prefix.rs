@@ -11,11 +11,14 @@ use aeos_types::Panorama;
 use crate::coverage::{is_stale, Unexplored};
 use crate::fov::SensorFov;
 use crate::grid::{PixelDirections, WIDTH};
+#[cfg(target_arch = "x86_64")]
+use glam::DVec3;
+
 use crate::information::{
     add_outer_product, add_translation_information, point_to_plane_jacobian, CHANNELS,
 };
 use crate::mask::ColumnRun;
-use crate::pixel::{classify_pixel, PixelCounts, PixelSample};
+use crate::pixel::{check_pixel, classify_pixel, PixelCheck, PixelCounts, PixelSample};
 
 /// What the prefix sum of row `v` is made from.
 #[derive(Debug, Clone, Copy)]
@@ -31,10 +34,31 @@ pub struct RowInputs<'a> {
     pub unexplored: Option<Unexplored<'a>>,
 }
 
+/// What a pixel adds to the row's sum.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PixelKind {
+    Nothing,
+    Constraint,
+    Unexplored,
+}
+
+/// One row's pixels, classified: the first pass of the AVX2 fill.
+#[derive(Debug, Clone)]
+struct RowWork {
+    kind: [PixelKind; WIDTH],
+    /// Points and normals (as stored, not unit) of the constraints, in lanes `[x y z 0]`.
+    points: [[f64; 4]; WIDTH],
+    normals: [[f64; 4]; WIDTH],
+    /// The normals' squared lengths (1 where no constraint) and inverse lengths.
+    length_squared: [f64; WIDTH],
+    inverse_length: [f64; WIDTH],
+}
+
 /// The prefix sum of one row.
 #[derive(Debug, Clone)]
 pub struct RowPrefixSum {
     sums: Box<[[f64; CHANNELS]; WIDTH + 1]>,
+    work: Box<RowWork>,
     /// The instruction set the sums are made with.
     isa: Isa,
 }
@@ -49,6 +73,13 @@ impl RowPrefixSum {
     pub fn with_isa(isa: Isa) -> Self {
         Self {
             sums: Box::new([[0.0; CHANNELS]; WIDTH + 1]),
+            work: Box::new(RowWork {
+                kind: [PixelKind::Nothing; WIDTH],
+                points: [[0.0; 4]; WIDTH],
+                normals: [[0.0; 4]; WIDTH],
+                length_squared: [1.0; WIDTH],
+                inverse_length: [1.0; WIDTH],
+            }),
             isa,
         }
     }
@@ -66,12 +97,115 @@ impl RowPrefixSum {
         }
     }
 
-    /// [`fill`](Self::fill) in AVX2's 4 lanes of `f64` instead of SSE2's 2: the same IEEE
-    /// products and sums (never fused), so the same bits.
+    /// [`fill`](Self::fill) with each constraint's products and sums in AVX2's 4 lanes of
+    /// `f64`, the running sum held in registers: the same IEEE products and sums (never
+    /// fused), so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     fn fill_avx2(&mut self, row: RowInputs<'_>, counts: &mut PixelCounts) {
-        self.fill_row(row, counts);
+        use std::arch::x86_64::*;
+        let RowInputs {
+            panorama,
+            v,
+            normals,
+            directions,
+            fov,
+            unexplored,
+        } = row;
+        // Two passes, so that each pixel's square root and division (the long chain) do
+        // not wait on the previous pixel's sums: first every pixel's class, point and
+        // unit normal, then the sums.
+        // Three passes, so that no pixel's square root and division (the long chain) waits
+        // on the previous pixel's: every pixel's class, point and normal as stored; the
+        // normals' inverse lengths four at a time; the sums.
+        let work = &mut self.work;
+        #[allow(
+            clippy::needless_range_loop,
+            reason = "u indexes several rows and the directions"
+        )]
+        for u in 0..WIDTH {
+            let pixel = v * WIDTH + u;
+            let check = check_pixel(
+                panorama.depth_hi[pixel],
+                normals[u],
+                fov.min_range,
+                fov.max_range,
+            );
+            work.kind[u] = match check {
+                PixelCheck::Usable {
+                    range,
+                    normal,
+                    length_squared,
+                } => {
+                    counts.constraints += 1;
+                    let p = directions.direction_in_body(u, v) * range;
+                    work.points[u] = [p.x, p.y, p.z, 0.0];
+                    work.normals[u] = [normal.x, normal.y, normal.z, 0.0];
+                    work.length_squared[u] = length_squared;
+                    PixelKind::Constraint
+                }
+                PixelCheck::Skipped(sample) => {
+                    counts.count(&sample);
+                    // Keeps the inverse lengths' pass free of NaN and division by zero.
+                    work.length_squared[u] = 1.0;
+                    match (sample, &unexplored) {
+                        (PixelSample::Empty, Some(unexplored))
+                            if is_stale(
+                                unexplored.last_viewed_ns[u],
+                                unexplored.stale_before_ns,
+                            ) =>
+                        {
+                            counts.unexplored += 1;
+                            PixelKind::Unexplored
+                        }
+                        _ => PixelKind::Nothing,
+                    }
+                }
+            };
+        }
+        const _: () = assert!(WIDTH.is_multiple_of(4));
+        for (inverse, length_squared) in work
+            .inverse_length
+            .chunks_exact_mut(4)
+            .zip(work.length_squared.chunks_exact(4))
+        {
+            // SAFETY: both chunks are four f64.
+            unsafe {
+                let length = _mm256_sqrt_pd(_mm256_loadu_pd(length_squared.as_ptr()));
+                _mm256_storeu_pd(
+                    inverse.as_mut_ptr(),
+                    _mm256_div_pd(_mm256_set1_pd(1.0), length),
+                );
+            }
+        }
+        let mut running = Running::zero();
+        running.store(&mut self.sums[0]);
+        for u in 0..WIDTH {
+            match work.kind[u] {
+                PixelKind::Constraint => {
+                    // SAFETY: each is a whole `[f64; 4]` of the work arrays.
+                    let (p, n) = unsafe {
+                        (
+                            _mm256_loadu_pd(work.points[u].as_ptr()),
+                            _mm256_loadu_pd(work.normals[u].as_ptr()),
+                        )
+                    };
+                    // `normal * length_squared.sqrt().recip()`, lane by lane.
+                    let n = _mm256_mul_pd(n, _mm256_set1_pd(work.inverse_length[u]));
+                    running.add_constraint(p, n);
+                }
+                PixelKind::Unexplored => {
+                    if let Some(unexplored) = &unexplored {
+                        running.add_translation_information(
+                            directions.direction_in_body(u, v),
+                            unexplored.weight,
+                        );
+                    }
+                }
+                PixelKind::Nothing => {}
+            }
+            running.store(&mut self.sums[u + 1]);
+        }
     }
 
     #[inline(always)]
@@ -140,6 +274,110 @@ impl RowPrefixSum {
                 sum[k] += total[k] - begin[k] + wrapped[k];
             }
         }
+    }
+}
+
+/// The running sum of a row in registers, in the lanes of [`CHANNELS`]' order: channels
+/// `4i..4i + 4` in `lanes[i]`, the last two in `tail`.
+#[cfg(target_arch = "x86_64")]
+#[derive(Clone, Copy)]
+struct Running {
+    lanes: [std::arch::x86_64::__m256d; 5],
+    tail: std::arch::x86_64::__m128d,
+}
+
+#[cfg(target_arch = "x86_64")]
+const _: () = assert!(CHANNELS == 5 * 4 + 2);
+
+#[cfg(target_arch = "x86_64")]
+impl Running {
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn zero() -> Self {
+        use std::arch::x86_64::*;
+        Self {
+            lanes: [_mm256_setzero_pd(); 5],
+            tail: _mm_setzero_pd(),
+        }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn store(&self, to: &mut [f64; CHANNELS]) {
+        use std::arch::x86_64::*;
+        // SAFETY: the five 4-lane stores and the 2-lane one write channels 0..22 of `to`.
+        unsafe {
+            for (i, lanes) in self.lanes.iter().enumerate() {
+                _mm256_storeu_pd(to.as_mut_ptr().add(4 * i), *lanes);
+            }
+            _mm_storeu_pd(to.as_mut_ptr().add(20), self.tail);
+        }
+    }
+
+    /// Adds `J J^T` for `J = [p x n; n]` and one to the count: `p` and `n` in lanes
+    /// `[x y z 0]`. The products are [`add_outer_product`]'s, operand for operand, and
+    /// glam's cross product's.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add_constraint(&mut self, p: std::arch::x86_64::__m256d, n: std::arch::x86_64::__m256d) {
+        use std::arch::x86_64::*;
+        // [y z x w] and [z x y w] of a vector.
+        const YZXW: i32 = 0b11_00_10_01;
+        const ZXYW: i32 = 0b11_01_00_10;
+        let m = _mm256_sub_pd(
+            _mm256_mul_pd(
+                _mm256_permute4x64_pd::<YZXW>(p),
+                _mm256_permute4x64_pd::<ZXYW>(n),
+            ),
+            _mm256_mul_pd(
+                _mm256_permute4x64_pd::<YZXW>(n),
+                _mm256_permute4x64_pd::<ZXYW>(p),
+            ),
+        );
+        let mx = _mm256_permute4x64_pd::<0b00_00_00_00>(m);
+        let my = _mm256_permute4x64_pd::<0b01_01_01_01>(m);
+        let mz = _mm256_permute4x64_pd::<0b10_10_10_10>(m);
+        let nx = _mm256_permute4x64_pd::<0b00_00_00_00>(n);
+        // [n_x n_y n_z m_x]
+        let n_mx = _mm256_blend_pd::<0b1000>(n, mx);
+        let count = _mm256_blend_pd::<0b1000>(_mm256_mul_pd(nx, n), _mm256_set1_pd(1.0));
+        // [n_y n_y n_z m_y] and [n_y n_z n_z m_y]
+        let left = _mm256_blend_pd::<0b1000>(_mm256_permute4x64_pd::<0b00_10_01_01>(n), my);
+        let right = _mm256_blend_pd::<0b1000>(_mm256_permute4x64_pd::<0b00_10_10_01>(n), my);
+        let products = [
+            _mm256_mul_pd(mx, n_mx),
+            _mm256_mul_pd(my, n_mx),
+            _mm256_mul_pd(mz, n_mx),
+            count,
+            _mm256_mul_pd(left, right),
+        ];
+        for (lanes, product) in self.lanes.iter_mut().zip(products) {
+            *lanes = _mm256_add_pd(*lanes, product);
+        }
+        // [m_y m_z] [m_z m_z]
+        let tail = _mm_mul_pd(
+            _mm256_castpd256_pd128(_mm256_permute4x64_pd::<0b00_00_10_01>(m)),
+            _mm256_castpd256_pd128(mz),
+        );
+        self.tail = _mm_add_pd(self.tail, tail);
+    }
+
+    /// [`add_translation_information`] on the registers: the lanes it does not touch get
+    /// `+0.0`, which changes no sum (a running sum from `+0.0` is never `-0.0`).
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn add_translation_information(&mut self, d: DVec3, weight: f64) {
+        use std::arch::x86_64::*;
+        let w = d * weight;
+        // Channels 12-14: w_x [d_x d_y d_z], the count untouched.
+        let first = _mm256_mul_pd(_mm256_set1_pd(w.x), _mm256_set_pd(0.0, d.z, d.y, d.x));
+        // Channels 16-18: [w_y w_y w_z] [d_y d_z d_z], channel 19 untouched.
+        let second = _mm256_mul_pd(
+            _mm256_set_pd(0.0, w.z, w.y, w.y),
+            _mm256_set_pd(0.0, d.z, d.z, d.y),
+        );
+        self.lanes[3] = _mm256_add_pd(self.lanes[3], first);
+        self.lanes[4] = _mm256_add_pd(self.lanes[4], second);
     }
 }
 
