@@ -1,6 +1,6 @@
 //! The controller as a pipeline stage: the newest odometry, panorama (what the network
-//! reads of it) and encoder angle as side inputs, the first two waking it, one `control/motor` command per
-//! `control/uncertainty` profile.
+//! reads of it) and encoder angle as side inputs, the first two waking it, one
+//! `control/motor` command per `control/uncertainty` profile.
 
 use aeos_types::{
     Accepts, Clock, Encoder, MotorCommand, Odometry, Panorama, Stage, StageCore, Trace,

@@ -112,9 +112,6 @@ impl RowPrefixSum {
             fov,
             unexplored,
         } = row;
-        // Two passes, so that each pixel's square root and division (the long chain) do
-        // not wait on the previous pixel's sums: first every pixel's class, point and
-        // unit normal, then the sums.
         // Three passes, so that no pixel's square root and division (the long chain) waits
         // on the previous pixel's: every pixel's class, point and normal as stored; the
         // normals' inverse lengths four at a time; the sums.
