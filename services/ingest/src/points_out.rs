@@ -100,8 +100,8 @@ impl PointsOut<'_> {
 }
 
 /// `wrap_angle(start + rise * (elapsed / span))` in four lanes, where each `elapsed` is
-/// below 2^63 (it is within one encoder period). Lanes whose
-/// angle the fast remainder does not take fall back to the scalar `wrap_angle`.
+/// below 2^63 (it is within one encoder period). Lanes whose angle the fast remainder
+/// does not take fall back to the scalar `wrap_angle`.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn wrapped_angles_avx2(elapsed: [u64; 4], span: f64, start: f64, rise: f64) -> [f32; 4] {
