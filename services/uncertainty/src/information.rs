@@ -68,8 +68,8 @@ pub fn point_to_plane_jacobian(point_in_body: DVec3, normal_in_body: DVec3) -> [
 #[inline(always)]
 pub fn add_outer_product(jacobian: &[f64; 6], packed: &mut [f64; CHANNELS]) {
     // Spelled out in `PACKED_INDEX` order: a loop over the index table is not unrolled and
-    // costs half the prefix-sum build. The products are the four-lane ones of
-    // `prefix::add_constraint_avx2`, operand for operand.
+    // costs half the prefix-sum build. The products are those of the AVX2 fill's lanes
+    // (`prefix::Running::add_constraint`), operand for operand.
     let [a, b, c, d, e, f] = *jacobian;
     #[rustfmt::skip]
     let products: [f64; CHANNELS] = [

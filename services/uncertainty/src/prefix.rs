@@ -35,6 +35,7 @@ pub struct RowInputs<'a> {
 }
 
 /// What a pixel adds to the row's sum.
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum PixelKind {
     Nothing,
@@ -44,6 +45,7 @@ enum PixelKind {
 
 /// One row's pixels, classified: the first pass of the AVX2 fill.
 #[derive(Debug, Clone)]
+#[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
 struct RowWork {
     kind: [PixelKind; WIDTH],
     /// Points and normals (as stored, not unit) of the constraints, in lanes `[x y z 0]`.
@@ -58,6 +60,8 @@ struct RowWork {
 #[derive(Debug, Clone)]
 pub struct RowPrefixSum {
     sums: Box<[[f64; CHANNELS]; WIDTH + 1]>,
+    /// The AVX2 fill's first pass.
+    #[cfg_attr(not(target_arch = "x86_64"), allow(dead_code))]
     work: Box<RowWork>,
     /// The instruction set the sums are made with.
     isa: Isa,
