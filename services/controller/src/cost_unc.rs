@@ -12,9 +12,12 @@
 //! a C^1 objective with a true stationary point and a finite implicit gradient. Within a
 //! band the value differs from the interpolant by at most |slope change| * band / 4.
 
+use crate::knot_index::{rem_euclid_knots, MAX_KNOTS};
 use aeos_types::{UncertaintyProfile, UNCERTAINTY_MAX_SAMPLES};
 use serde::Deserialize;
 use std::f64::consts::TAU;
+
+const _: () = assert!(UNCERTAINTY_MAX_SAMPLES <= MAX_KNOTS);
 
 /// Relative tolerance on `len * delta_theta = 2 pi`.
 const COVERAGE_TOLERANCE: f64 = 1e-6;
@@ -211,10 +214,9 @@ impl UncertaintyCost {
 
     #[inline]
     fn locate(&self, theta: f64) -> Position {
-        let n = self.len as f64;
-        let s = ((theta - self.theta0) * self.inv_delta_theta).rem_euclid(n);
-        // rem_euclid can round up to exactly n.
-        let i = (s.floor() as usize).min(self.len - 1);
+        let s = rem_euclid_knots((theta - self.theta0) * self.inv_delta_theta, self.len);
+        // s >= 0, so the cast is the floor; rem_euclid can round up to exactly len.
+        let i = (s as usize).min(self.len - 1);
         Position {
             i,
             frac: (s - i as f64).clamp(0.0, 1.0),
@@ -256,7 +258,10 @@ impl UncertaintyCost {
         let (knot, u) = if frac < eta {
             (i, frac * self.delta_theta)
         } else if frac > 1.0 - eta {
-            ((i + 1) % n, (frac - 1.0) * self.delta_theta)
+            (
+                if i + 1 == n { 0 } else { i + 1 },
+                (frac - 1.0) * self.delta_theta,
+            )
         } else {
             return CostPiece {
                 value: self.values[i] + frac * self.slopes[i] * self.delta_theta,
@@ -265,7 +270,7 @@ impl UncertaintyCost {
             };
         };
         let half_band = eta * self.delta_theta;
-        let left = self.slopes[(knot + n - 1) % n];
+        let left = self.slopes[if knot == 0 { n - 1 } else { knot - 1 }];
         let right = self.slopes[knot];
         let jump = right - left;
         let w = u + half_band;

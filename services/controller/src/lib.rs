@@ -22,6 +22,7 @@ mod cost_unc;
 mod features;
 mod implicit;
 mod int8_dot;
+mod knot_index;
 mod mlp;
 mod mpc;
 mod objective;
