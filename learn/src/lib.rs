@@ -11,7 +11,8 @@
 //! - [`ppo`]: generalised advantage estimation and the clipped-objective update.
 //! - [`env`]: the closed loop as an environment, with the [`reward`]; [`rollout`] runs
 //!   several in parallel; [`heldout`] flies the policy's mean over a fixed window to
-//!   judge it while it trains.
+//!   judge it while it trains; [`exploration`] is the policy's noise, white or correlated
+//!   in time.
 //!
 //! Everything here is plain f64 arithmetic over the controller crate: no training framework
 //! enters the onboard binary.
@@ -21,6 +22,7 @@
 mod adam;
 pub mod checkpoint;
 pub mod env;
+pub mod exploration;
 pub mod heldout;
 mod minibatch;
 mod mlp;

@@ -71,7 +71,8 @@ impl Worker {
         let (mean_adv, sd_adv) = m.advantage_norm;
         for &i in part {
             let t = &m.batch[i];
-            let evaluation = self.policy.evaluate(&t.features, &t.context, t.action)?;
+            let innovation = t.action - t.noise_offset;
+            let evaluation = self.policy.evaluate(&t.features, &t.context, innovation)?;
             let log_ratio = evaluation.log_prob - t.log_prob;
             let ratio = log_ratio.exp();
             self.sums.kl += (ratio - 1.0) - log_ratio;
@@ -83,7 +84,7 @@ impl Worker {
             if unclipped <= bounded {
                 self.sums.sigma_grad += self.policy.accumulate_gradient(
                     &t.context,
-                    t.action,
+                    innovation,
                     -advantage * ratio / n,
                     &mut self.policy_grad,
                 )?;

@@ -5,12 +5,17 @@
 //! (a - mu) / sigma^2 * d omega*_1 / d phi * d phi / d z * d z / d weights,
 //! the second factor by the implicit function theorem ([`implicit_gradient`]), the third
 //! the output mapping's derivative, the last the network's backward pass.
+//!
+//! With exploration correlated in time ([`crate::exploration`]) the density is that of the
+//! innovation: callers pass the action less the noise's offset phi e_{t-1}, and the sd is
+//! sqrt(1 - phi^2) sigma.
 
 use aeos_controller::{
     implicit_gradient, ImplicitError, LearnedCost, MpcConfig, MpcProblem, MpcSolver, OutputMapping,
     UncertaintyCost,
 };
 
+use crate::exploration::innovation_scale;
 use crate::mlp::{Activations, Mlp};
 
 /// ln(2 pi) / 2.
@@ -26,6 +31,8 @@ pub enum PolicyError {
     NotEvaluated,
     #[error("the network has {outputs} outputs; the cost map needs 4")]
     WrongOutputs { outputs: usize },
+    #[error("exploration noise correlation {0} must be in [0, 1)")]
+    BadNoiseCorrelation(f64),
 }
 
 /// What one step's MPC solve needs besides the network: the state, C_unc (`None`: the
@@ -54,6 +61,8 @@ pub struct GaussianMpcPolicy {
     pub network: Mlp,
     pub mapping: OutputMapping,
     pub log_sigma: f64,
+    /// phi of the exploration noise (0: white).
+    noise_correlation: f64,
     solver: MpcSolver,
     cache: Activations,
     last: Option<PolicyEvaluation>,
@@ -75,14 +84,47 @@ impl GaussianMpcPolicy {
             network,
             mapping,
             log_sigma,
+            noise_correlation: 0.0,
             solver: MpcSolver::new(mpc),
             cache: Activations::default(),
             last: None,
         })
     }
 
+    /// Explores with noise of correlation `phi` in [0, 1) from one step to the next
+    /// ([`crate::exploration`]).
+    pub fn with_noise_correlation(mut self, phi: f64) -> Result<Self, PolicyError> {
+        if !(0.0..1.0).contains(&phi) {
+            return Err(PolicyError::BadNoiseCorrelation(phi));
+        }
+        self.noise_correlation = phi;
+        Ok(self)
+    }
+
+    pub fn noise_correlation(&self) -> f64 {
+        self.noise_correlation
+    }
+
+    /// The exploration noise's stationary sd.
     pub fn sigma(&self) -> f64 {
         self.log_sigma.exp()
+    }
+
+    /// The sd of one step's innovation, sqrt(1 - phi^2) sigma (sigma for white noise).
+    pub fn innovation_sigma(&self) -> f64 {
+        if self.noise_correlation == 0.0 {
+            self.sigma()
+        } else {
+            innovation_scale(self.noise_correlation) * self.sigma()
+        }
+    }
+
+    fn log_innovation_sigma(&self) -> f64 {
+        if self.noise_correlation == 0.0 {
+            self.log_sigma
+        } else {
+            self.log_sigma + innovation_scale(self.noise_correlation).ln()
+        }
     }
 
     pub fn mpc(&self) -> &MpcConfig {
@@ -95,15 +137,15 @@ impl GaussianMpcPolicy {
         &self.solver
     }
 
-    /// log N(action; mean, sigma^2).
+    /// log N(action; mean, s^2), s the innovation's sd; `action` less the noise's offset.
     pub fn log_density(&self, action: f64, mean: f64) -> f64 {
-        let z = (action - mean) / self.sigma();
-        -0.5 * z * z - self.log_sigma - HALF_LN_TAU
+        let z = (action - mean) / self.innovation_sigma();
+        -0.5 * z * z - self.log_innovation_sigma() - HALF_LN_TAU
     }
 
-    /// The Gaussian's entropy, 1/2 + ln(2 pi)/2 + log sigma.
+    /// One step's entropy given the past, 1/2 + ln(2 pi)/2 + log s.
     pub fn entropy(&self) -> f64 {
-        0.5 + HALF_LN_TAU + self.log_sigma
+        0.5 + HALF_LN_TAU + self.log_innovation_sigma()
     }
 
     /// The mean at `features` and `context`, and log pi(`action`).
@@ -144,7 +186,7 @@ impl GaussianMpcPolicy {
         gradient: &mut [f64],
     ) -> Result<f64, PolicyError> {
         let last = self.last.ok_or(PolicyError::NotEvaluated)?;
-        let sigma2 = self.sigma() * self.sigma();
+        let sigma2 = self.innovation_sigma() * self.innovation_sigma();
         let residual = action - last.mean;
         let jacobian = implicit_gradient(&self.solver, &problem(context, last.cost))?;
         let d_mean = jacobian.first_command();

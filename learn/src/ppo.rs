@@ -62,6 +62,9 @@ pub struct Transition {
     pub context: MpcContext,
     /// The applied (clipped) action.
     pub action: f64,
+    /// phi e_{t-1}, the exploration noise's carry-over from the step before (0 for white
+    /// noise): the density is of `action - noise_offset`.
+    pub noise_offset: f64,
     /// log pi(action) under the policy that acted.
     pub log_prob: f64,
     /// The critic's value of `features` when it acted.
@@ -281,6 +284,7 @@ mod tests {
                 warm_start: None,
             },
             action: 0.0,
+            noise_offset: 0.0,
             log_prob: 0.0,
             value,
             reward,

@@ -7,6 +7,7 @@ use aeos_controller::SplitMix64;
 use rayon::prelude::*;
 
 use crate::env::{EnvError, Observation, TrainingEnv};
+use crate::exploration::CorrelatedNoise;
 use crate::policy::PolicyError;
 use crate::ppo::{gae, Ppo, Transition};
 
@@ -127,6 +128,8 @@ fn fly(
     let mut advantages = Vec::with_capacity(steps);
     let mut returns = Vec::with_capacity(steps);
     let mut segment_start = 0;
+    let mut noise = CorrelatedNoise::new(policy.noise_correlation());
+    let innovation_sigma = policy.innovation_sigma();
     while transitions.len() < steps {
         let Some(observation_now) = observation.take() else {
             break;
@@ -134,9 +137,10 @@ fn fly(
         let evaluation = policy
             .evaluate(&observation_now.features, &observation_now.context, 0.0)
             .map_err(policy_error)?;
-        let action =
-            (evaluation.mean + policy.sigma() * actor.noise.normal()).clamp(-omega_max, omega_max);
-        let log_prob = policy.log_density(action, evaluation.mean);
+        let noise_offset = noise.offset();
+        let action = (evaluation.mean + noise.advance(innovation_sigma, actor.noise.normal()))
+            .clamp(-omega_max, omega_max);
+        let log_prob = policy.log_density(action - noise_offset, evaluation.mean);
         let value = value_of(&observation_now.features);
         let solution = policy.solver().solution().to_vec();
         let step = actor.env.step(action, &solution).map_err(env_error)?;
@@ -149,6 +153,7 @@ fn fly(
             features: observation_now.features,
             context: observation_now.context,
             action,
+            noise_offset,
             log_prob,
             value,
             reward: step.reward.total,
@@ -171,6 +176,7 @@ fn fly(
                 if transitions.len() >= steps {
                     None
                 } else {
+                    noise.reset();
                     Some(actor.env.reset().map_err(env_error)?)
                 }
             }

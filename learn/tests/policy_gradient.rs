@@ -22,7 +22,11 @@ fn uncertainty(rng: &mut SplitMix64) -> UncertaintyCost {
 
 /// Weights, features and a context drawn from `seed`; the solver converged tightly so that
 /// finite differences see the solution's derivative and not its tolerance.
-fn case(seed: u64, with_uncertainty: bool) -> (GaussianMpcPolicy, Vec<f64>, MpcContext) {
+fn case(
+    seed: u64,
+    with_uncertainty: bool,
+    noise_correlation: f64,
+) -> (GaussianMpcPolicy, Vec<f64>, MpcContext) {
     let mut rng = SplitMix64::new(seed);
     let mut network = Mlp::from_cost_map(&NeuralCostMap::seeded(seed));
     // Spread the heads over their ranges, away from the untrained point.
@@ -37,7 +41,9 @@ fn case(seed: u64, with_uncertainty: bool) -> (GaussianMpcPolicy, Vec<f64>, MpcC
         ..MpcConfig::default()
     };
     let policy = GaussianMpcPolicy::new(network, OutputMapping::default(), -0.5, mpc)
-        .expect("cost-map network");
+        .expect("cost-map network")
+        .with_noise_correlation(noise_correlation)
+        .expect("correlation in [0, 1)");
     let context = MpcContext {
         theta: rng.range(-3.0, 3.0),
         omega_prev: Some(rng.range(-2.0, 2.0)),
@@ -48,8 +54,9 @@ fn case(seed: u64, with_uncertainty: bool) -> (GaussianMpcPolicy, Vec<f64>, MpcC
 }
 
 /// The worst relative error over a sample of parameters of every layer and log sigma.
-fn worst_relative_error(seed: u64, with_uncertainty: bool) -> (f64, usize) {
-    let (mut policy, features, context) = case(seed, with_uncertainty);
+/// With correlated noise the action is the innovation (the action less phi e_{t-1}).
+fn worst_relative_error(seed: u64, with_uncertainty: bool, noise_correlation: f64) -> (f64, usize) {
+    let (mut policy, features, context) = case(seed, with_uncertainty, noise_correlation);
     let mean = policy
         .evaluate(&features, &context, 0.0)
         .expect("evaluate")
@@ -114,10 +121,15 @@ fn worst_relative_error(seed: u64, with_uncertainty: bool) -> (f64, usize) {
 
 #[test]
 fn the_policy_gradient_through_the_mpc_matches_finite_differences_in_every_layer() {
-    for (seed, with_uncertainty) in [(1, true), (2, true), (3, false)] {
-        let (worst, count) = worst_relative_error(seed, with_uncertainty);
+    for (seed, with_uncertainty, phi) in [
+        (1, true, 0.0),
+        (2, true, 0.0),
+        (3, false, 0.0),
+        (4, true, 0.9),
+    ] {
+        let (worst, count) = worst_relative_error(seed, with_uncertainty, phi);
         eprintln!(
-            "seed {seed}, C_unc {with_uncertainty}: {count} parameters, worst relative error {worst:.2e}"
+            "seed {seed}, C_unc {with_uncertainty}, noise correlation {phi}: {count} parameters, worst relative error {worst:.2e}"
         );
         assert!(
             worst < 1e-4,

@@ -56,6 +56,7 @@ fn ppo_moves_the_mpc_command_to_the_best_speed_of_a_bandit() {
                 features: features.clone(),
                 context: context.clone(),
                 action,
+                noise_offset: 0.0,
                 log_prob,
                 value,
                 reward: reward(action),

@@ -90,6 +90,11 @@ pub struct TrainArgs {
     /// Seconds of each held-out part the judgement flies.
     #[arg(long, default_value_t = 60.0)]
     pub heldout_s: f64,
+    /// Correlation time of the exploration noise, s: each step's noise carries
+    /// exp(-0.1 s / this) of the one before (an AR(1) process of the same sd). 0, the
+    /// default, is white noise, the paper's Gaussian policy.
+    #[arg(long, default_value_t = 0.0)]
+    pub exploration_correlation_s: f64,
     /// Fly these reference policies (fixed-slow, fixed-fast, random, mpc, nn-only, aeos)
     /// over the same episode windows as the learner, write reward-of.md (the reward each
     /// gets, and the odometry error at each window's end) into --out, and stop: whether the
@@ -175,7 +180,11 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         ..PpoConfig::default()
     };
     let reward = RewardConfig::default();
-    let run_description = format!(
+    let mpc = onboard.controller.mpc;
+    let noise_correlation =
+        aeos_learn::exploration::correlation_of(args.exploration_correlation_s, mpc.dt)
+            .context("--exploration-correlation-s")?;
+    let mut run_description = format!(
         "scenes {:?} sensor {} seed {} envs {} steps {} per update {} episode {} s\n{ppo_config:?}\n{reward:?}\n{TRAIN_MAPPING:?} log sigma {INITIAL_LOG_SIGMA} critic {CRITIC_HIDDEN}\n{:?}\n{:?}",
         scenes.iter().map(SceneRef::name).collect::<Vec<_>>(),
         args.sensor,
@@ -187,6 +196,13 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         settings.protocol,
         settings.realism,
     );
+    // Only when set, so that runs with white noise resume from their checkpoints.
+    if noise_correlation > 0.0 {
+        run_description += &format!(
+            "\nexploration noise correlated over {} s (phi {noise_correlation})",
+            args.exploration_correlation_s
+        );
+    }
 
     if !(args.heldout_s.is_finite() && args.heldout_s > 0.0) {
         anyhow::bail!("--heldout-s must be positive (got {})", args.heldout_s);
@@ -234,8 +250,8 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
     network.set_mapping(TRAIN_MAPPING);
     let mut network = Mlp::from_cost_map(&network);
     start_near_the_mpc(&mut network);
-    let mpc = onboard.controller.mpc;
-    let policy = GaussianMpcPolicy::new(network, TRAIN_MAPPING, INITIAL_LOG_SIGMA, mpc)?;
+    let policy = GaussianMpcPolicy::new(network, TRAIN_MAPPING, INITIAL_LOG_SIGMA, mpc)?
+        .with_noise_correlation(noise_correlation)?;
     let critic_shapes = [
         (aeos_controller::NETWORK_INPUTS, CRITIC_HIDDEN),
         (CRITIC_HIDDEN, CRITIC_HIDDEN),

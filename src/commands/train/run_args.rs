@@ -27,6 +27,9 @@ pub struct RunArgs {
     heldout_every: u64,
     #[serde(default = "default_heldout_s")]
     heldout_s: f64,
+    /// Absent in runs kept before correlated exploration: white noise.
+    #[serde(default)]
+    exploration_correlation_s: f64,
 }
 
 /// A run kept before the held-out judgement was: it gets the defaults.
@@ -54,6 +57,7 @@ impl RunArgs {
             epochs: a.epochs,
             heldout_every: a.heldout_every,
             heldout_s: a.heldout_s,
+            exploration_correlation_s: a.exploration_correlation_s,
         }
     }
 
@@ -71,6 +75,7 @@ impl RunArgs {
         a.epochs = self.epochs;
         a.heldout_every = self.heldout_every;
         a.heldout_s = self.heldout_s;
+        a.exploration_correlation_s = self.exploration_correlation_s;
     }
 
     /// The run's settings, or None for a run started before they were kept.
