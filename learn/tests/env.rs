@@ -34,6 +34,7 @@ fn env_flying(seed: u64, policy: Policy) -> TrainingEnv {
                 policy,
                 ..ControllerConfig::default()
             },
+            skip_unread_stages: false,
         }),
         sim,
         start: Start::AtRest,

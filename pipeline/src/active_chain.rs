@@ -35,6 +35,11 @@ pub struct ActiveChainConfig {
     pub uncertainty: UncertaintyConfig,
     pub fov: SensorFov,
     pub controller: ControllerConfig,
+    /// Leave out the panorama and the uncertainty stages when the controller's policy reads
+    /// neither (the fixed and random speeds): the commands are the same, bit for bit, and
+    /// the panorama and profile stay empty. For runs that want only the commands, such as
+    /// the evaluation; false runs every stage, as the processes do.
+    pub skip_unread_stages: bool,
 }
 
 /// What one odometry message gave.
@@ -54,11 +59,15 @@ pub struct ActiveChain {
     panorama: Box<Panorama>,
     profile: Box<UncertaintyProfile>,
     command: MotorCommand,
+    /// The policy reads no panorama or profile, and the settings let those stages out.
+    skipping: bool,
 }
 
 impl ActiveChain {
     pub fn new(config: ActiveChainConfig) -> Result<Self, ActiveError> {
+        let skipping = config.skip_unread_stages && !config.controller.policy.uses_solver();
         Ok(Self {
+            skipping,
             panorama_stage: PanoramaStage::new(config.panorama)?,
             uncertainty_stage: UncertaintyStage::new(config.fov, config.uncertainty)?,
             controller_stage: ControllerStage::new(config.controller)?,
@@ -89,7 +98,15 @@ impl ActiveChain {
     }
 
     pub fn push_registered(&mut self, scan: &RegisteredScan) {
-        self.panorama_stage.accept(scan);
+        if !self.skipping {
+            self.panorama_stage.accept(scan);
+        }
+    }
+
+    /// Whether the panorama and uncertainty stages are left out
+    /// ([`ActiveChainConfig::skip_unread_stages`]).
+    pub fn skipping(&self) -> bool {
+        self.skipping
     }
 
     /// Runs panorama, uncertainty and controller for `odometry`, each stamped with `clock`
@@ -100,13 +117,21 @@ impl ActiveChain {
         rotor_angle: f64,
         clock: &dyn Clock,
     ) -> Result<ActiveOutput<'_>, ActiveError> {
-        self.panorama_stage
-            .step(odometry, &mut self.panorama, clock)?;
-        self.uncertainty_stage.set_rotor_angle(rotor_angle);
-        self.uncertainty_stage
-            .step(&self.panorama, &mut self.profile, clock)?;
-        self.controller_stage.accept(odometry);
-        self.controller_stage.accept(&*self.panorama);
+        if self.skipping {
+            // What the controller takes of a profile besides its values: its time (the
+            // odometry's, as the sampler sets it) and the trace the command follows.
+            self.profile.time_ns = odometry.time_ns;
+            self.profile.trace = odometry.trace;
+            self.controller_stage.accept(odometry);
+        } else {
+            self.panorama_stage
+                .step(odometry, &mut self.panorama, clock)?;
+            self.uncertainty_stage.set_rotor_angle(rotor_angle);
+            self.uncertainty_stage
+                .step(&self.panorama, &mut self.profile, clock)?;
+            self.controller_stage.accept(odometry);
+            self.controller_stage.accept(&*self.panorama);
+        }
         self.controller_stage.set_rotor_angle(rotor_angle);
         self.controller_stage
             .step(&self.profile, &mut self.command, clock)?;

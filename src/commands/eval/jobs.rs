@@ -315,6 +315,10 @@ pub fn plan(
                     settings.protocol.initial_rotor_speed,
                 )?;
                 config.sim.realism = settings.realism.clone();
+                if let Some(active) = config.active.as_mut() {
+                    // The evaluation keeps only the commands and the poses.
+                    active.skip_unread_stages = true;
+                }
                 let mut weights = "";
                 if let (true, Some(choice), Some(active)) = (
                     policy.uses_network(),

@@ -193,6 +193,7 @@ pub fn closed_loop_config(
             uncertainty: config.uncertainty,
             fov: aeos_uncertainty::SensorFov::of(&sensor),
             controller,
+            skip_unread_stages: false,
         }),
         sim: SimConfig {
             sensor,
