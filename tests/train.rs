@@ -216,3 +216,37 @@ fn reference_policies_are_flown_over_the_same_windows_and_compared() {
     let stderr = String::from_utf8_lossy(&unknown.stderr);
     assert!(stderr.contains("--reward-of \"fast\""), "{stderr}");
 }
+
+#[test]
+fn correlated_exploration_is_a_run_of_its_own_and_bad_times_are_refused() {
+    let root = tempfile::tempdir().expect("tempdir");
+    let bad = Command::new(env!("CARGO_BIN_EXE_aeos"))
+        .args(RUN)
+        .args(["--exploration-correlation-s", "-1", "--out"])
+        .arg(root.path().join("bad"))
+        .output()
+        .expect("aeos train runs");
+    assert!(!bad.status.success());
+    let stderr = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        stderr.contains("--exploration-correlation-s") && stderr.contains("-1"),
+        "{stderr}"
+    );
+
+    let (white, correlated) = (root.path().join("white"), root.path().join("correlated"));
+    train(&white, &[]);
+    train(&correlated, &["--exploration-correlation-s", "1"]);
+    let (w, c) = (rows(&white), rows(&correlated));
+    assert_eq!(w[0], c[0], "the same columns");
+    assert_ne!(w[1..], c[1..], "the correlated noise changed nothing");
+    let settings = std::fs::read_to_string(correlated.join("args.json")).expect("args.json");
+    assert!(
+        settings.contains("\"exploration_correlation_s\": 1.0"),
+        "{settings}"
+    );
+    let description = std::fs::read_to_string(correlated.join("run.txt")).expect("run.txt");
+    assert!(
+        description.contains("exploration noise correlated over 1 s"),
+        "{description}"
+    );
+}

@@ -93,7 +93,7 @@ pub struct TrainArgs {
     /// Correlation time of the exploration noise, s: each step's noise carries
     /// exp(-0.1 s / this) of the one before (an AR(1) process of the same sd). 0, the
     /// default, is white noise, the paper's Gaussian policy.
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub exploration_correlation_s: f64,
     /// Fly these reference policies (fixed-slow, fixed-fast, random, mpc, nn-only, aeos)
     /// over the same episode windows as the learner, write reward-of.md (the reward each
