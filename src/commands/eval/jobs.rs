@@ -241,18 +241,34 @@ pub fn store(out: &Path, entry: &CachedFlight) -> anyhow::Result<()> {
 /// The code's version in the cache key: the git commit the binary was built from, or,
 /// when the working tree had changes (or there was no git), the SHA-1 of the binary itself.
 /// A rebuild of the same commit reuses the cache; any change of code flies again.
+///
+/// Taken once per process, so that a run that outlives a rebuild of its binary keeps the
+/// version it started with.
 pub fn code_version() -> anyhow::Result<String> {
-    let commit = env!("AEOS_SOURCE_COMMIT");
-    if !commit.is_empty() && env!("AEOS_SOURCE_DIRTY") == "0" {
-        return Ok(format!("commit {commit}"));
+    static VERSION: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    if let Some(version) = VERSION.get() {
+        return Ok(version.clone());
     }
-    Ok(format!("binary {}", binary_digest()?))
+    let commit = env!("AEOS_SOURCE_COMMIT");
+    let version = if !commit.is_empty() && env!("AEOS_SOURCE_DIRTY") == "0" {
+        format!("commit {commit}")
+    } else {
+        format!("binary {}", binary_digest()?)
+    };
+    Ok(VERSION.get_or_init(|| version).clone())
 }
 
 fn binary_digest() -> anyhow::Result<String> {
-    let exe = std::env::current_exe().context("cannot find this binary")?;
-    let mut file =
-        std::fs::File::open(&exe).with_context(|| format!("cannot read {}", exe.display()))?;
+    // /proc/self/exe opens the running binary even after a rebuild has replaced the file
+    // at its path; the path is the fallback elsewhere.
+    let mut file = match std::fs::File::open("/proc/self/exe") {
+        Ok(file) => file,
+        Err(_) => {
+            let exe = std::env::current_exe().context("cannot find this binary")?;
+            std::fs::File::open(&exe).with_context(|| format!("cannot read {}", exe.display()))?
+        }
+    };
+    let exe = std::env::current_exe().unwrap_or_else(|_| "this binary".into());
     let mut hasher = sha1_smol::Sha1::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {

@@ -142,6 +142,9 @@ pub fn run(mut args: TrainArgs) -> anyhow::Result<ExitCode> {
         }
         kept.apply(&mut args);
     }
+    // The weights files name the code that trained them: taken now, before a rebuild can
+    // replace the binary under a long run.
+    crate::commands::eval::jobs::code_version()?;
     let settings = EvalSettings::load(&args.settings)?;
     let (onboard, _) = OnboardConfig::load_or_default(args.config.as_deref())?;
     let sensor = aeos_types::SensorModel::preset(&args.sensor)
