@@ -112,19 +112,13 @@ impl GaussianMpcPolicy {
 
     /// The sd of one step's innovation, sqrt(1 - phi^2) sigma (sigma for white noise).
     pub fn innovation_sigma(&self) -> f64 {
-        if self.noise_correlation == 0.0 {
-            self.sigma()
-        } else {
-            innovation_scale(self.noise_correlation) * self.sigma()
-        }
+        innovation_scale(self.noise_correlation) * self.sigma()
     }
 
+    /// For white noise the scale is exactly 1 and its logarithm exactly 0, so these are
+    /// sigma's own bits.
     fn log_innovation_sigma(&self) -> f64 {
-        if self.noise_correlation == 0.0 {
-            self.log_sigma
-        } else {
-            self.log_sigma + innovation_scale(self.noise_correlation).ln()
-        }
+        self.log_sigma + innovation_scale(self.noise_correlation).ln()
     }
 
     pub fn mpc(&self) -> &MpcConfig {

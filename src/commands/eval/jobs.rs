@@ -261,14 +261,10 @@ pub fn code_version() -> anyhow::Result<String> {
 fn binary_digest() -> anyhow::Result<String> {
     // /proc/self/exe opens the running binary even after a rebuild has replaced the file
     // at its path; the path is the fallback elsewhere.
-    let mut file = match std::fs::File::open("/proc/self/exe") {
-        Ok(file) => file,
-        Err(_) => {
-            let exe = std::env::current_exe().context("cannot find this binary")?;
-            std::fs::File::open(&exe).with_context(|| format!("cannot read {}", exe.display()))?
-        }
-    };
-    let exe = std::env::current_exe().unwrap_or_else(|_| "this binary".into());
+    let exe = std::env::current_exe().context("cannot find this binary")?;
+    let mut file = std::fs::File::open("/proc/self/exe")
+        .or_else(|_| std::fs::File::open(&exe))
+        .with_context(|| format!("cannot read {}", exe.display()))?;
     let mut hasher = sha1_smol::Sha1::new();
     let mut buf = vec![0u8; 1 << 20];
     loop {
